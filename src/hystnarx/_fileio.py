@@ -1,0 +1,60 @@
+"""Atomic file output: write to a temporary file beside the target, then rename.
+
+No command leaves a half-written file behind, whatever fails in between.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO
+
+from .errors import InputError
+
+
+def check_output_path(path: str | os.PathLike, name: str = "output") -> Path:
+    """Return ``path`` as a ``Path`` after checking that its folder exists."""
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(name, f"folder {str(parent)!r} does not exist")
+    if p.is_dir():
+        raise InputError(name, f"{str(p)!r} is a folder, not a file")
+    return p
+
+
+@contextlib.contextmanager
+def atomic_write(
+    path: str | os.PathLike, mode: str = "w", *, name: str = "output", encoding: str | None = None
+) -> Iterator[IO]:
+    """Open a temporary file for writing; on success rename it onto ``path``.
+
+    On any exception the temporary file is removed and ``path`` is left untouched.
+    """
+    target = check_output_path(path, name)
+    if "b" not in mode and encoding is None:
+        encoding = "utf-8"
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
+    try:
+        with os.fdopen(fd, mode, encoding=encoding) as fh:
+            yield fh
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, name: str = "output") -> None:
+    """Write ``data`` to ``path`` atomically."""
+    with atomic_write(path, "wb", name=name) as fh:
+        fh.write(data)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, *, name: str = "output") -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    with atomic_write(path, "w", name=name) as fh:
+        fh.write(text)
