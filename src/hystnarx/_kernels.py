@@ -167,8 +167,13 @@ def n_step_kernel(
     S, Smeas, start, horizon, term_start, f_sig, f_lag, f_pow, coef, sdy_row, sy_row, max_lag,
     limit,
 ):  # pragma: no cover - compiled
-    """Block ``horizon``-step-ahead prediction: restart from measured data every block."""
+    """Block ``horizon``-step-ahead prediction: restart from measured data every block.
+
+    Predictions are written to ``S[:, 0]`` of samples ``start …`` only at the end, so that
+    each block restarts from the measured output.
+    """
     n = S.shape[0]
+    out = Smeas[:, 0].copy()
     b = start
     while b < n:
         for k in range(b - max_lag, b):
@@ -179,9 +184,13 @@ def n_step_kernel(
         bad = free_run_kernel(
             S, b, stop, term_start, f_sig, f_lag, f_pow, coef, sdy_row, sy_row, limit
         )
+        for k in range(b, stop):
+            out[k] = S[k, 0]
         if bad >= 0:
+            S[:, 0] = out
             return bad
         b = stop
+    S[:, 0] = out
     return -1
 
 

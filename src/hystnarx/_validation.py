@@ -44,10 +44,10 @@ def check_finite(arr: np.ndarray, name: str) -> None:
     """Raise ``InputError`` naming the first NaN or infinite sample of ``arr``."""
     bad = ~np.isfinite(arr)
     if bad.any():
-        idx = np.unravel_index(int(np.argmax(bad)), arr.shape)
-        where = idx[0] if len(idx) == 1 else idx
+        idx = tuple(int(i) for i in np.unravel_index(int(np.argmax(bad)), arr.shape))
         what = "NaN" if np.isnan(arr[idx]) else "an infinite value"
-        raise InputError(name, f"contains {what} at sample {where}")
+        where = f"sample {idx[0]}" if len(idx) == 1 else f"sample {idx[0]} (column {idx[1]})"
+        raise InputError(name, f"contains {what} at {where}")
 
 
 def as_inputs(x: ArrayLike, name: str, *, n_samples: int | None = None) -> np.ndarray:

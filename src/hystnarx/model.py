@@ -219,16 +219,20 @@ class PolynomialNARX:
         ndarray, shape (N,)
         """
         check_choice(on_divergence, "on_divergence", ("raise", "flag"))
+        if self.has_noise_terms:
+            model = self.process_model()
+            y = model.free_run(x, y_initial, on_divergence=on_divergence, limit=limit)
+            self.last_divergence_ = model.last_divergence_
+            return y
         xa, _ = self._prepare(x, None)
         n = xa.shape[0]
         self._check_length(n)
         y0 = self._initial(y_initial, n)
         S = signal_matrix(y0, xa)
-        model = self.process_model() if self.has_noise_terms else self
-        t = model._table
+        t = self._table
         lim = self._limit(limit)
         bad = free_run_kernel(
-            S, self.start, n, t.term_start, t.f_sig, t.f_lag, t.f_pow, model.coefficients,
+            S, self.start, n, t.term_start, t.f_sig, t.f_lag, t.f_pow, self.coefficients,
             t.rows[0], t.rows[1], lim,
         )
         return self._finish(S[:, 0].copy(), bad, on_divergence, lim)

@@ -1,0 +1,800 @@
+"""Continuous-time transfer functions and their identification from sampled data.
+
+After inverse compensation the cascade "inverse + plant" is close to linear, and the paper
+approximates it by a second-order transfer function (§III-C end, §IV-D, eq. 17)::
+
+    H(s) = (0.01592 s + 0.05524) / (s² + 0.142 s + 0.05544)
+
+whose time unit the paper does not state (READING §4: read in samples, Ts = 1, it matches
+Table 2 in order of magnitude). :class:`TransferFunction` therefore carries its time unit,
+``"s"`` (seconds) or ``"samples"`` (one unit = one sample period), and converts between them
+with :meth:`TransferFunction.to_seconds` (``s_samples = s_seconds / fs``).
+
+Sampled simulation follows the DAQ timing convention of :mod:`hystnarx.plants.base`: the
+input ``u_k`` is held (zero-order hold, ZOH) over ``[t_k, t_{k+1})`` and ``y_k`` is the
+output at ``t_k``; for a strictly proper system at rest ``y_0 = 0`` and ``y_{k+1}`` depends on
+``u_0 … u_k``. The ZOH discretisation is exact, including a fractional input delay
+(modified z-transform), and the recursion runs in :func:`scipy.signal.lfilter` (compiled).
+
+:func:`identify_tf` fits H(s) by an equation-error (ARX) start refined by an output-error fit
+(:func:`scipy.optimize.least_squares` on the simulated ZOH output), always in sample time
+internally (coefficients of order one) and converted to seconds at the end if asked.
+The quality figure is the paper's normalized RMSE (eq. 8) of the simulated output.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+import scipy.signal
+from numpy.typing import ArrayLike
+
+from .._validation import as_signal, check_choice, check_same_length, check_scalar
+from ..errors import ConvergenceError, HystnarxError, InputError
+
+TimeUnit = Literal["s", "samples"]
+_TIME_UNITS = ("s", "samples")
+_INITIAL = ("zero", "steady", "fit")
+
+
+def _as_coeffs(x: ArrayLike, name: str) -> np.ndarray:
+    try:
+        arr = np.atleast_1d(np.asarray(x, dtype=np.float64))
+    except (TypeError, ValueError) as exc:
+        raise InputError(name, f"must be a sequence of real numbers ({exc})") from None
+    if arr.ndim != 1 or arr.size == 0:
+        raise InputError(name, f"must be a non-empty 1-D sequence, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(name, "contains NaN or infinite coefficients")
+    return arr
+
+
+def nrmse(y: ArrayLike, y_hat: ArrayLike) -> float:
+    """Normalized RMSE of the paper's eq. 8: ``sqrt(Σ(y − ŷ)²) / sqrt(Σ(y − ȳ)²)``.
+
+    0 is a perfect fit; 1 is no better than the mean of ``y``.
+
+    Raises
+    ------
+    InputError
+        If the lengths differ or ``y`` is constant (the normalisation vanishes).
+    """
+    y = as_signal(y, "y")
+    y_hat = as_signal(y_hat, "y_hat")
+    check_same_length(y=y, y_hat=y_hat)
+    den = float(np.sqrt(np.sum((y - y.mean()) ** 2)))
+    if den == 0.0:
+        raise InputError("y", "is constant; the normalized RMSE (eq. 8) is undefined")
+    return float(np.sqrt(np.sum((y - y_hat) ** 2)) / den)
+
+
+def _pade(delay: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Padé approximant of ``exp(−delay·s)`` (num, den, highest power first)."""
+    n = order
+    k = np.arange(n + 1)
+    c = np.array(
+        [
+            math.factorial(2 * n - i) * math.factorial(n)
+            / (math.factorial(2 * n) * math.factorial(i) * math.factorial(n - i))
+            for i in k
+        ]
+    )
+    den = c * delay**k
+    num = den * (-1.0) ** k
+    return num[::-1].copy(), den[::-1].copy()
+
+
+class TransferFunction:
+    """Continuous-time rational transfer function ``H(s) = N(s)/D(s) · exp(−L s)``.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Polynomial coefficients, highest power of ``s`` first. Leading zeros are dropped; the
+        representation is normalised so that ``den`` is monic. Must be proper
+        (``deg num ≤ deg den``).
+    delay : float, optional
+        Input (dead-time) delay ``L ≥ 0`` in the time unit of the transfer function.
+    time_unit : {"s", "samples"}
+        Unit of time of ``s`` (rad/s or rad/sample) and of ``delay``.
+    fs : float, optional
+        Sample rate in Hz the model refers to (needed to convert ``"samples"`` to seconds).
+
+    Examples
+    --------
+    The paper's eq. 17, read in sample time:
+
+    >>> H = TransferFunction([0.01592, 0.05524], [1, 0.142, 0.05544], time_unit="samples")
+    >>> round(H.dc_gain, 3)
+    0.996
+    """
+
+    def __init__(
+        self,
+        num: ArrayLike,
+        den: ArrayLike,
+        *,
+        delay: float = 0.0,
+        time_unit: TimeUnit = "s",
+        fs: float | None = None,
+    ) -> None:
+        num = np.trim_zeros(_as_coeffs(num, "num"), "f")
+        den = np.trim_zeros(_as_coeffs(den, "den"), "f")
+        if den.size == 0:
+            raise InputError("den", "is identically zero")
+        if num.size == 0:
+            num = np.zeros(1)
+        if num.size > den.size:
+            raise InputError(
+                "num",
+                f"degree {num.size - 1} exceeds the denominator degree {den.size - 1}; "
+                "the transfer function must be proper",
+            )
+        lead = den[0]
+        self.num: np.ndarray = num / lead
+        self.den: np.ndarray = den / lead
+        self.delay: float = check_scalar(delay, "delay", nonnegative=True)
+        self.time_unit: str = check_choice(time_unit, "time_unit", _TIME_UNITS)
+        self.fs: float | None = None if fs is None else check_scalar(fs, "fs", positive=True)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def order(self) -> int:
+        """Degree of the denominator."""
+        return self.den.size - 1
+
+    @property
+    def poles(self) -> np.ndarray:
+        """Roots of the denominator (rad per time unit)."""
+        return np.roots(self.den) if self.order > 0 else np.zeros(0, complex)
+
+    @property
+    def zeros(self) -> np.ndarray:
+        """Roots of the numerator (rad per time unit)."""
+        if self.num.size <= 1:
+            return np.zeros(0, complex)
+        return np.roots(self.num)
+
+    @property
+    def dc_gain(self) -> float:
+        """``H(0)``; ``inf`` (signed) if there is a pole at the origin."""
+        d0 = self.den[-1]
+        n0 = self.num[-1]
+        if d0 == 0.0:
+            return math.copysign(math.inf, n0) if n0 != 0 else math.nan
+        return float(n0 / d0)
+
+    @property
+    def is_stable(self) -> bool:
+        """True when every pole has a strictly negative real part."""
+        return bool(np.all(self.poles.real < 0))
+
+    @property
+    def is_proper(self) -> bool:
+        """Always true (enforced at construction); kept for API symmetry."""
+        return self.num.size <= self.den.size
+
+    @property
+    def is_strictly_proper(self) -> bool:
+        """True when ``deg num < deg den``."""
+        return self.num.size < self.den.size or (self.num.size == 1 and self.num[0] == 0.0)
+
+    # ------------------------------------------------------------------ evaluation
+    def __call__(self, s: ArrayLike) -> np.ndarray:
+        """Evaluate ``H(s)`` at complex ``s``."""
+        s = np.asarray(s, dtype=complex)
+        return np.polyval(self.num, s) / np.polyval(self.den, s) * np.exp(-self.delay * s)
+
+    def freqresp(self, w: ArrayLike) -> np.ndarray:
+        """Complex frequency response ``H(jω)`` at ``w`` (rad per time unit)."""
+        w = np.asarray(w, dtype=np.float64)
+        if not np.all(np.isfinite(w)):
+            raise InputError("w", "contains NaN or infinite frequencies")
+        return self(1j * w)
+
+    def _ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        if self.order == 0:
+            return (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)),
+                    np.array([[self.num[-1]]]))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", scipy.signal.BadCoefficients)
+            A, B, C, D = scipy.signal.tf2ss(self.num, self.den)
+        return A, B, C, D
+
+    def step_response(self, t: ArrayLike) -> np.ndarray:
+        """Exact unit-step response ``y(t)`` (step applied at ``t = 0``, zero state).
+
+        Evaluated by the matrix exponential of the augmented system at every ``t``
+        (vectorised), so any time grid works. ``t`` is in the time unit of the function.
+        """
+        t = as_signal(t, "t")
+        if np.any(t < 0):
+            raise InputError("t", "must be ≥ 0")
+        tau = np.maximum(t - self.delay, 0.0)
+        A, B, C, D = self._ss()
+        n = A.shape[0]
+        y = np.full(t.shape, float(D[0, 0]))
+        if n:
+            M = np.zeros((n + 1, n + 1))
+            M[:n, :n] = A
+            M[:n, n] = B[:, 0]
+            E = scipy.linalg.expm(tau[:, None, None] * M[None, :, :])
+            y = y + E[:, :n, n] @ C[0]
+        if self.delay > 0:
+            y[t < self.delay] = 0.0
+        if not np.all(np.isfinite(y)):
+            raise HystnarxError("step response overflowed (unstable system on a long grid)")
+        return y
+
+    def _sample_period(self, fs: float | None) -> float:
+        """Sample period expressed in the time unit of the transfer function."""
+        if self.time_unit == "s":
+            fs = self.fs if fs is None else fs
+            if fs is None:
+                raise InputError("fs", "is required for a transfer function in seconds")
+            return 1.0 / check_scalar(fs, "fs", positive=True)
+        if fs is None or self.fs is None:
+            return 1.0
+        return self.fs / check_scalar(fs, "fs", positive=True)
+
+    def discretize(self, fs: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Exact ZOH discretisation ``(b, a)`` in ``z⁻¹`` for :func:`scipy.signal.lfilter`.
+
+        A fractional delay is handled exactly (the held input switches inside the sample
+        period). ``fs`` is the sample rate in Hz (optional for ``time_unit="samples"``).
+        """
+        return _zoh(self.num, self.den, self.delay, self._sample_period(fs))
+
+    def simulate(
+        self,
+        u: ArrayLike,
+        fs: float | None = None,
+        *,
+        initial: Literal["zero", "steady"] = "zero",
+    ) -> np.ndarray:
+        """Response to the sampled, zero-order-held input ``u``.
+
+        Parameters
+        ----------
+        u : array_like
+            Input samples, held over each sample period.
+        fs : float, optional
+            Sample rate in Hz. Required for ``time_unit="s"`` unless ``self.fs`` is set; for
+            ``"samples"`` the period is one time unit (or ``self.fs / fs`` if both are set).
+        initial : {"zero", "steady"}
+            ``"zero"``: at rest; ``"steady"``: in equilibrium with a constant input ``u[0]``.
+
+        Returns
+        -------
+        ndarray
+            ``y`` with ``y[k]`` the output at ``t_k`` (module docstring timing).
+        """
+        u = as_signal(u, "u")
+        check_choice(initial, "initial", ("zero", "steady"))
+        b, a = self.discretize(fs)
+        zi = None
+        if initial == "steady":
+            if not self.is_stable:
+                raise InputError("initial", "'steady' needs a stable transfer function")
+            zi = scipy.signal.lfilter_zi(b, a) * u[0]
+        if zi is None:
+            y = scipy.signal.lfilter(b, a, u)
+        else:
+            y = scipy.signal.lfilter(b, a, u, zi=zi)[0]
+        if not np.all(np.isfinite(y)):
+            raise HystnarxError("simulation overflowed (unstable transfer function)")
+        return y
+
+    # ------------------------------------------------------------------ conversions
+    def to_seconds(self, fs: float | None = None) -> TransferFunction:
+        """Return the same system with time in seconds (``s_samples = s_seconds / fs``).
+
+        A transfer function already in seconds is returned unchanged (a copy).
+        """
+        if self.time_unit == "s":
+            return TransferFunction(self.num, self.den, delay=self.delay, time_unit="s",
+                                    fs=self.fs)
+        fs = self.fs if fs is None else fs
+        if fs is None:
+            raise InputError("fs", "is required to convert from samples to seconds")
+        fs = check_scalar(fs, "fs", positive=True)
+        # H(s_samp) with s_samp = s/fs: coefficient of s^i gets a factor fs^-i.
+        num = self.num * fs ** -np.arange(self.num.size - 1, -1, -1, dtype=float)
+        den = self.den * fs ** -np.arange(self.den.size - 1, -1, -1, dtype=float)
+        return TransferFunction(num, den, delay=self.delay / fs, time_unit="s", fs=fs)
+
+    def to_samples(self, fs: float | None = None) -> TransferFunction:
+        """Inverse of :meth:`to_seconds`."""
+        if self.time_unit == "samples":
+            return TransferFunction(self.num, self.den, delay=self.delay,
+                                    time_unit="samples", fs=self.fs)
+        fs = self.fs if fs is None else fs
+        if fs is None:
+            raise InputError("fs", "is required to convert from seconds to samples")
+        fs = check_scalar(fs, "fs", positive=True)
+        num = self.num * fs ** np.arange(self.num.size - 1, -1, -1, dtype=float)
+        den = self.den * fs ** np.arange(self.den.size - 1, -1, -1, dtype=float)
+        return TransferFunction(num, den, delay=self.delay * fs, time_unit="samples", fs=fs)
+
+    def pade(self, order: int = 5) -> TransferFunction:
+        """Rational approximation with the delay replaced by a Padé approximant."""
+        if self.delay == 0:
+            return self
+        order = int(check_scalar(order, "order", integer=True, positive=True))
+        pn, pd = _pade(self.delay, order)
+        return TransferFunction(np.polymul(self.num, pn), np.polymul(self.den, pd),
+                                time_unit=self.time_unit, fs=self.fs)
+
+    def to_scipy(self) -> scipy.signal.TransferFunction:
+        """:class:`scipy.signal.TransferFunction` (continuous). A delay is not representable."""
+        if self.delay:
+            raise InputError("delay", "scipy.signal.lti cannot hold a delay; use .pade() first")
+        return scipy.signal.TransferFunction(self.num, self.den)
+
+    def to_control(self) -> Any:
+        """python-control ``TransferFunction`` (requires the optional ``control`` package)."""
+        try:
+            import control  # type: ignore[import-not-found]
+        except ImportError:
+            raise HystnarxError(
+                "to_control() needs the optional package 'control' "
+                "(pip install 'hystnarx[interop]')"
+            ) from None
+        if self.delay:
+            raise InputError("delay", "python-control has no delay element; use .pade() first")
+        return control.tf(self.num.tolist(), self.den.tolist())
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (inverse of :meth:`from_dict`)."""
+        return {
+            "type": "TransferFunction",
+            "num": self.num.tolist(),
+            "den": self.den.tolist(),
+            "delay": self.delay,
+            "time_unit": self.time_unit,
+            "fs": self.fs,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TransferFunction:
+        """Rebuild from :meth:`to_dict` output."""
+        if not isinstance(d, dict):
+            raise InputError("d", f"must be a dict, got {type(d).__name__}")
+        missing = [k for k in ("num", "den") if k not in d]
+        if missing:
+            raise InputError("d", f"lacks key(s) {', '.join(missing)}")
+        return cls(d["num"], d["den"], delay=d.get("delay", 0.0),
+                   time_unit=d.get("time_unit", "s"), fs=d.get("fs"))
+
+    # ------------------------------------------------------------------ algebra
+    def __mul__(self, other: TransferFunction | float) -> TransferFunction:
+        if isinstance(other, TransferFunction):
+            if other.time_unit != self.time_unit:
+                raise InputError("other", "time units differ; convert with to_seconds() first")
+            return TransferFunction(np.polymul(self.num, other.num),
+                                    np.polymul(self.den, other.den),
+                                    delay=self.delay + other.delay,
+                                    time_unit=self.time_unit, fs=self.fs or other.fs)
+        k = check_scalar(other, "other")
+        return TransferFunction(self.num * k, self.den, delay=self.delay,
+                                time_unit=self.time_unit, fs=self.fs)
+
+    __rmul__ = __mul__
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, TransferFunction):
+            return NotImplemented
+        return (
+            self.num.shape == other.num.shape and self.den.shape == other.den.shape
+            and bool(np.allclose(self.num, other.num, rtol=1e-12, atol=0))
+            and bool(np.allclose(self.den, other.den, rtol=1e-12, atol=0))
+            and self.delay == other.delay and self.time_unit == other.time_unit
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    # ------------------------------------------------------------------ printing
+    def __repr__(self) -> str:
+        return (f"TransferFunction(num={self.num.tolist()}, den={self.den.tolist()}, "
+                f"delay={self.delay:g}, time_unit={self.time_unit!r}, fs={self.fs})")
+
+    def __str__(self) -> str:
+        top = _poly_str(self.num)
+        bot = _poly_str(self.den)
+        width = max(len(top), len(bot))
+        lines = [top.center(width), "-" * width, bot.center(width)]
+        if self.delay:
+            lines[1] += f"  · exp(-{self.delay:.4g} s)"
+        unit = "rad/s" if self.time_unit == "s" else "rad/sample"
+        lines.append(f"(s in {unit}" + (f", fs = {self.fs:g} Hz)" if self.fs else ")"))
+        return "\n".join(lines)
+
+
+def _poly_str(c: np.ndarray) -> str:
+    n = c.size - 1
+    parts: list[str] = []
+    for i, v in enumerate(c):
+        p = n - i
+        if v == 0 and c.size > 1:
+            continue
+        mag = abs(v)
+        coef = "" if (math.isclose(mag, 1.0) and p > 0) else f"{mag:.4g}"
+        term = coef + ("" if p == 0 else (" s" if p == 1 else f" s^{p}"))
+        term = term.strip()
+        sign = "-" if v < 0 else "+"
+        parts.append((sign, term))
+    if not parts:
+        return "0"
+    out = ("-" if parts[0][0] == "-" else "") + parts[0][1]
+    for sign, term in parts[1:]:
+        out += f" {sign} {term}"
+    return out
+
+
+# ---------------------------------------------------------------------- ZOH discretisation
+def _ss2tf(A, B, C, D):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", scipy.signal.BadCoefficients)
+        return scipy.signal.ss2tf(A, B, C, D)
+
+
+def _zoh(num: np.ndarray, den: np.ndarray, delay: float, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH discretisation of ``num/den · exp(−delay s)`` with period ``T``.
+
+    Returns ``(b, a)`` in powers of ``z⁻¹`` with ``a[0] = 1``. The delay is split into
+    ``D·T + ε``; with ``ε > 0`` the held input switches ``ε`` into each period, which gives
+    ``x_{k+1} = Φ x_k + Γ0 u_{k−D} + Γ1 u_{k−D−1}`` (modified z-transform).
+    """
+    D_int = math.floor(delay / T + 1e-12)
+    eps = delay - D_int * T
+    if eps < 1e-12 * T:
+        eps = 0.0
+    den = np.asarray(den, float)
+    num = np.asarray(num, float)
+    n = den.size - 1
+    if n == 0:
+        b = np.array([num[-1] / den[0]])
+        a = np.array([1.0])
+        if eps > 0:
+            b = np.array([0.0, b[0]])
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", scipy.signal.BadCoefficients)
+            A, B, C, Dm = scipy.signal.tf2ss(num, den)
+
+        def _phi_gamma(h: float) -> tuple[np.ndarray, np.ndarray]:
+            M = np.zeros((n + 1, n + 1))
+            M[:n, :n] = A
+            M[:n, n:] = B
+            E = scipy.linalg.expm(M * h)
+            return E[:n, :n], E[:n, n:]
+
+        Phi, _ = _phi_gamma(T)
+        if eps == 0.0:
+            _, G0 = _phi_gamma(T)
+            b2, a = _ss2tf(Phi, G0, C, Dm)
+        else:
+            Phi_r, G0 = _phi_gamma(T - eps)
+            _, Ge = _phi_gamma(eps)
+            G1 = Phi_r @ Ge
+            Aa = np.zeros((n + 1, n + 1))
+            Aa[:n, :n] = Phi
+            Aa[:n, n:] = G1
+            Ba = np.zeros((n + 1, 1))
+            Ba[:n] = G0
+            Ba[n, 0] = 1.0
+            Ca = np.zeros((1, n + 1))
+            Ca[0, :n] = C[0]
+            Ca[0, n] = Dm[0, 0]
+            b2, a = _ss2tf(Aa, Ba, Ca, np.zeros((1, 1)))
+        b = np.asarray(b2)[0]
+        a = np.asarray(a, float)
+        b = b / a[0]
+        a = a / a[0]
+    if D_int:
+        b = np.concatenate([np.zeros(D_int), b])
+    # lfilter wants equal-length-compatible vectors; trailing zeros are harmless.
+    return b, a
+
+
+# ---------------------------------------------------------------------- identification
+@dataclass
+class TFIdentificationResult:
+    """Outcome of :func:`identify_tf`.
+
+    Attributes
+    ----------
+    tf : TransferFunction
+        The identified model, in the requested time unit.
+    nrmse_ : float
+        Normalized RMSE (paper eq. 8) of the simulated (free-run) output on the data.
+    y_sim_ : ndarray
+        The simulated output, same length as ``y``.
+    arx_tf_ : TransferFunction or None
+        The equation-error (ARX) starting model.
+    arx_nrmse_ : float
+        Its normalized RMSE, for comparison.
+    initial : str
+        How the initial state was treated (``"zero"``, ``"steady"`` or ``"fit"``).
+    initial_state_ : ndarray
+        The filter state used at ``k = 0`` (``lfilter`` ``zi`` of the discretised model).
+    method : str
+        ``"oe"`` (output error) or ``"arx"`` (equation error only).
+    success : bool
+        Whether the output-error optimiser reported convergence.
+    nfev : int
+        Number of output-error residual evaluations.
+    """
+
+    tf: TransferFunction
+    nrmse_: float
+    y_sim_: np.ndarray = field(repr=False)
+    arx_tf_: TransferFunction | None
+    arx_nrmse_: float
+    initial: str
+    initial_state_: np.ndarray = field(repr=False)
+    method: str
+    success: bool
+    nfev: int
+
+
+def _sim_samples(num, den, delay, u, initial, zi_free=None):
+    """Simulate in sample time (T = 1); returns (y, zi)."""
+    b, a = _zoh(num, den, delay, 1.0)
+    m = max(len(a), len(b)) - 1
+    if initial == "zero" or m == 0:
+        zi = np.zeros(m)
+    elif initial == "steady":
+        zi = scipy.signal.lfilter_zi(b, a) * u[0] if m else np.zeros(0)
+    else:
+        zi = np.zeros(m)
+        if zi_free is not None:
+            k = min(m, len(zi_free))
+            zi[:k] = zi_free[:k]
+    y = scipy.signal.lfilter(b, a, u, zi=zi)[0] if m else scipy.signal.lfilter(b, a, u)
+    return y, zi
+
+
+def _arx_start(u, y, n, nk):
+    """Equation-error fit, poles mapped to continuous time, numerator by linear LS."""
+    N = y.size
+    start = n + nk
+    cols = [-y[start - i : N - i] for i in range(1, n + 1)]
+    cols += [u[start - nk - j : N - nk - j] for j in range(0, n)]
+    Phi = np.column_stack(cols)
+    theta, *_ = np.linalg.lstsq(Phi, y[start:], rcond=None)
+    a = np.concatenate([[1.0], theta[:n]])
+    zp = np.roots(a)
+    sp = []
+    for z in zp:
+        if abs(z) >= 0.999 or abs(z) < 1e-6 or (abs(z.imag) < 1e-12 and z.real <= 0):
+            z = 0.9 if abs(z.imag) < 1e-12 else 0.9 * z / abs(z)
+        sp.append(np.log(complex(z)))
+    return np.real(np.poly(sp))
+
+
+def _num_by_ls(u, y, den, m, delay, initial):
+    """Given the denominator, the numerator enters linearly: solve it by least squares."""
+    basis = []
+    for j in range(m + 1):
+        c = np.zeros(m + 1)
+        c[j] = 1.0
+        yj, _ = _sim_samples(c, den, delay, u, "steady" if initial == "steady" else "zero")
+        basis.append(yj)
+    Bm = np.column_stack(basis)
+    num, *_ = np.linalg.lstsq(Bm, y, rcond=None)
+    return num
+
+
+def identify_tf(
+    u: ArrayLike,
+    y: ArrayLike,
+    *,
+    fs: float,
+    order: tuple[int, int] | Literal["fopdt"] = (2, 1),
+    time_unit: TimeUnit = "s",
+    method: Literal["oe", "arx"] = "oe",
+    delay: float | None = 0.0,
+    initial: Literal["zero", "steady", "fit"] = "fit",
+    max_delay: float | None = None,
+    max_nfev: int = 400,
+) -> TFIdentificationResult:
+    """Identify a continuous-time transfer function from sampled input/output data.
+
+    Parameters
+    ----------
+    u, y : array_like
+        Input (held by a ZOH) and measured output, same length (module timing convention).
+    fs : float
+        Sample rate in Hz.
+    order : (n, m) or "fopdt"
+        ``(n, m)``: denominator degree ``n ≥ 1``, numerator degree ``0 ≤ m ≤ n``; the paper's
+        eq. 17 is ``(2, 1)``: ``H(s) = (b1 s + b0)/(s² + a1 s + a0)``. ``"fopdt"``: first order
+        plus dead time ``K exp(−L s)/(τ s + 1)`` with ``L`` estimated.
+    time_unit : {"s", "samples"}
+        Time unit of the returned model (identification always runs in samples).
+    method : {"oe", "arx"}
+        ``"arx"``: equation-error start only (discrete ARX by least squares, poles mapped to
+        continuous time by ``s = ln z · fs``, numerator by linear least squares on the
+        simulated ZOH responses). ``"oe"`` (default): refine it by output error, i.e.
+        :func:`scipy.optimize.least_squares` on ``y − ŷ`` with ``ŷ`` the simulated ZOH output.
+    delay : float or None
+        Input delay in the unit ``time_unit`` (fixed). For ``"fopdt"``, ``None`` (or the
+        default 0 is ignored and) the delay is estimated; a positive number fixes it.
+    initial : {"zero", "steady", "fit"}
+        Initial state: at rest, in equilibrium with ``u[0]``, or (default) fitted as extra
+        output-error parameters, which covers both and records cut out of a longer
+        experiment. The ARX start uses ``"zero"`` when ``"fit"`` is asked.
+    max_delay : float, optional
+        Upper bound for an estimated FOPDT delay (unit ``time_unit``); default a tenth of the
+        record, at most 200 samples.
+    max_nfev : int
+        Cap on output-error residual evaluations.
+
+    Returns
+    -------
+    TFIdentificationResult
+        ``.tf``, ``.nrmse_`` (eq. 8, simulated output) and diagnostics.
+
+    Raises
+    ------
+    InputError
+        Bad arguments, or too few samples for the order (fewer than ``20 (n + m + 1)``).
+    ConvergenceError
+        If the fitted model cannot be simulated (non-finite output).
+    """
+    fs = check_scalar(fs, "fs", positive=True)
+    u = as_signal(u, "u")
+    y = as_signal(y, "y")
+    N = check_same_length(u=u, y=y)
+    check_choice(time_unit, "time_unit", _TIME_UNITS)
+    check_choice(method, "method", ("oe", "arx"))
+    check_choice(initial, "initial", _INITIAL)
+    max_nfev = int(check_scalar(max_nfev, "max_nfev", integer=True, positive=True))
+    to_samp = fs if time_unit == "s" else 1.0
+    if isinstance(order, str):
+        check_choice(order, "order", ("fopdt",))
+        n, m, fopdt = 1, 0, True
+    else:
+        try:
+            n, m = (int(v) for v in order)
+        except (TypeError, ValueError):
+            raise InputError("order", f"must be (n, m) or 'fopdt', got {order!r}") from None
+        if n < 1 or m < 0 or m > n:
+            raise InputError("order", f"needs n ≥ 1 and 0 ≤ m ≤ n, got {(n, m)}")
+        fopdt = False
+    n_par = n + m + 1 + (1 if fopdt else 0)
+    if N < 20 * n_par:
+        raise InputError("y", f"has {N} samples; order {order!r} needs at least {20 * n_par}")
+    if np.ptp(u) == 0:
+        raise InputError("u", "is constant; it does not excite the system")
+    if np.ptp(y) == 0:
+        raise InputError("y", "is constant")
+
+    # --- delay handling (in samples)
+    if fopdt:
+        est_delay = delay is None or delay == 0.0
+        if not est_delay:
+            d_s = check_scalar(delay, "delay", nonnegative=True) * to_samp
+        cap = min(N / 10.0, 200.0) if max_delay is None else (
+            check_scalar(max_delay, "max_delay", nonnegative=True) * to_samp)
+    else:
+        d_s = 0.0 if delay is None else check_scalar(delay, "delay", nonnegative=True) * to_samp
+        est_delay = False
+
+    # --- equation-error start
+    if fopdt and est_delay:
+        best = None
+        for D in range(0, int(cap) + 1):
+            den0 = _arx_start(u, y, 1, D + 1)
+            num0 = _num_by_ls(u, y, den0, 0, float(D), initial)
+            ys, _ = _sim_samples(num0, den0, float(D), u, initial if initial != "fit" else "zero")
+            cost = float(np.sum((y - ys) ** 2))
+            if best is None or cost < best[0]:
+                best = (cost, den0, num0, float(D))
+        _, den0, num0, d_s = best
+    else:
+        nk = math.floor(d_s) + 1
+        den0 = _arx_start(u, y, n, nk)
+        num0 = _num_by_ls(u, y, den0, m, d_s, initial)
+    init0 = initial if initial != "fit" else "zero"
+    y0sim, zi0 = _sim_samples(num0, den0, d_s, u, init0)
+    arx_tf = TransferFunction(num0, den0, delay=d_s, time_unit="samples", fs=fs)
+    arx_fit = nrmse(y, y0sim)
+
+    num, den, dly, zi, success, nfev = num0, den0, d_s, zi0, True, 0
+    if method == "oe":
+        fit_delay = fopdt and est_delay
+
+        def unpack(p):
+            a = np.concatenate([[1.0], p[:n]])
+            b = p[n : n + m + 1]
+            k = n + m + 1
+            L = p[k] if fit_delay else d_s
+            k += 1 if fit_delay else 0
+            z = p[k:] if initial == "fit" else None
+            return b, a, L, z
+
+        def resid(p):
+            b, a, L, z = unpack(p)
+            if fit_delay and L < 0:
+                L = 0.0
+            ys, _ = _sim_samples(b, a, L, u, initial, z)
+            r = ys - y
+            if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e6 * (np.ptp(y) + 1):
+                return np.full(N, 1e6 * (np.ptp(y) + 1))
+            return r
+
+        p0 = list(den0[1:]) + list(num0)
+        lb = [-np.inf] * (n + m + 1)
+        ub = [np.inf] * (n + m + 1)
+        if fit_delay:
+            p0.append(d_s)
+            lb.append(0.0)
+            ub.append(max(cap, 1.0))
+        if initial == "fit":
+            # a generous number of state entries; lfilter's zi length depends on the delay
+            n_zi = n + math.ceil(cap if fit_delay else d_s) + 1
+            p0 += [0.0] * n_zi
+            lb += [-np.inf] * n_zi
+            ub += [np.inf] * n_zi
+        p0 = np.asarray(p0, float)
+        p0 = np.clip(p0, np.asarray(lb) + 1e-9 * np.isfinite(lb), ub)
+        sol = scipy.optimize.least_squares(
+            resid, p0, bounds=(lb, ub), x_scale="jac", max_nfev=max_nfev, method="trf"
+        )
+        b, a, L, z = unpack(sol.x)
+        num, den, dly = b, a, (max(float(L), 0.0) if fit_delay else d_s)
+        success, nfev = bool(sol.success), int(sol.nfev)
+        if np.sum(sol.fun**2) > np.sum((y - y0sim) ** 2):
+            num, den, dly = num0, den0, d_s  # never worse than the start
+            z = None
+        ys, zi = _sim_samples(num, den, dly, u, initial, z)
+    else:
+        ys = y0sim
+    if not np.all(np.isfinite(ys)):
+        raise ConvergenceError("the identified transfer function cannot be simulated")
+    tf = TransferFunction(num, den, delay=dly, time_unit="samples", fs=fs)
+    if time_unit == "s":
+        tf = tf.to_seconds(fs)
+        arx_tf = arx_tf.to_seconds(fs)
+    return TFIdentificationResult(
+        tf=tf, nrmse_=nrmse(y, ys), y_sim_=ys, arx_tf_=arx_tf, arx_nrmse_=arx_fit,
+        initial=initial, initial_state_=np.asarray(zi), method=method, success=success,
+        nfev=nfev,
+    )
+
+
+def validate_tf(
+    tf: TransferFunction,
+    u: ArrayLike,
+    y: ArrayLike,
+    fs: float | None = None,
+    *,
+    initial: Literal["zero", "steady"] = "steady",
+) -> float:
+    """Normalized RMSE (eq. 8) of ``tf``'s simulated output against measured ``y``.
+
+    Parameters
+    ----------
+    tf : TransferFunction
+        Model to validate.
+    u, y : array_like
+        Validation input and output.
+    fs : float, optional
+        Sample rate in Hz (see :meth:`TransferFunction.simulate`).
+    initial : {"zero", "steady"}
+        Initial state of the simulation.
+    """
+    if not isinstance(tf, TransferFunction):
+        raise InputError("tf", f"must be a TransferFunction, got {type(tf).__name__}")
+    u = as_signal(u, "u")
+    y = as_signal(y, "y")
+    check_same_length(u=u, y=y)
+    return nrmse(y, tf.simulate(u, fs, initial=initial))

@@ -1,0 +1,47 @@
+import numpy as np
+import pytest
+
+from hystnarx.errors import InputError
+from hystnarx.interop import from_sysidentpy, to_sysidentpy
+from hystnarx.model import PolynomialNARX, paper_model, textbook_model
+
+
+def test_codes_round_trip_plain_polynomial():
+    m = PolynomialNARX(["1", "y[k-1]", "x1[k-2]*y[k-1]", "y[k-2]^2", "x2[k-1]"],
+                       [0.1, 0.5, -0.2, 0.05, 1.0])
+    codes, theta, cols = to_sysidentpy(m)
+    assert codes.tolist() == [[0, 0], [1001, 0], [2002, 1001], [1002, 1002], [3001, 0]]
+    back = from_sysidentpy(codes, theta)
+    assert back == m
+
+
+def test_sign_terms_need_explicit_mapping():
+    with pytest.raises(InputError, match="derived_as_inputs"):
+        to_sysidentpy(textbook_model())
+    with pytest.raises(InputError, match="depends on the output"):
+        to_sysidentpy(paper_model(), derived_as_inputs=True)
+    codes, theta, cols = to_sysidentpy(textbook_model(), derived_as_inputs=True)
+    assert [c.name for c in cols] == ["x1", "sign(dx1)"]
+    back = from_sysidentpy(codes, theta, input_signals={2: "sign(dx1)"})
+    assert back == textbook_model()
+
+
+def test_sysidentpy_model_import_simulates_identically():
+    sip = pytest.importorskip("sysidentpy")  # noqa: F841
+    from sysidentpy.basis_function import Polynomial
+    from sysidentpy.model_structure_selection import FROLS
+    from sysidentpy.parameter_estimation import LeastSquares
+
+    from hystnarx.interop import from_sysidentpy_model
+
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1, 1, 600)
+    y = np.zeros(600)
+    for k in range(2, 600):
+        y[k] = 0.5 * y[k - 1] + 0.3 * x[k - 1] + 0.1 * x[k - 2] * y[k - 1]
+    fr = FROLS(order_selection=True, ylag=2, xlag=2, basis_function=Polynomial(degree=2),
+               estimator=LeastSquares(), info_criteria="aic")
+    fr.fit(X=x[:, None], y=y[:, None])
+    ours = from_sysidentpy_model(fr)
+    y_sip = fr.predict(X=x[:, None], y=y[:2, None]).ravel()
+    np.testing.assert_allclose(ours.free_run(x, y), y_sip, atol=1e-10)
