@@ -1,14 +1,12 @@
 import numpy as np
 import pytest
+from conftest import filtered_noise_input
 
 from hystnarx.errors import InputError, RankDeficiencyError
 from hystnarx.identification import NARXIdentifier, frols, identify, least_squares
 from hystnarx.metrics import nrmse, relative_rmse, rmse, score
 from hystnarx.model import paper_model, textbook_model
 from hystnarx.terms import parse_term
-
-from conftest import filtered_noise_input
-
 
 EQ13_CLUSTERS = ["y", "x1", "sign(dx1)", "sign(dy)", "y*sign(dy)", "y*sign(dx1)*sign(dy)"]
 
@@ -99,8 +97,7 @@ def test_least_squares_matches_lstsq():
     rng = np.random.default_rng(5)
     A = rng.standard_normal((500, 6)) * np.array([1, 1e3, 1e-3, 1, 10, 0.1])
     b = rng.standard_normal(500)
-    np.testing.assert_allclose(least_squares(A, b), np.linalg.lstsq(A, b, rcond=None)[0],
-                               rtol=1e-9)
+    np.testing.assert_allclose(least_squares(A, b), np.linalg.lstsq(A, b, rcond=None)[0], rtol=1e-9)
 
 
 def test_frols_first_term_is_best_single_regressor():

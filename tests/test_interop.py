@@ -7,9 +7,10 @@ from hystnarx.model import PolynomialNARX, paper_model, textbook_model
 
 
 def test_codes_round_trip_plain_polynomial():
-    m = PolynomialNARX(["1", "y[k-1]", "x1[k-2]*y[k-1]", "y[k-2]^2", "x2[k-1]"],
-                       [0.1, 0.5, -0.2, 0.05, 1.0])
-    codes, theta, cols = to_sysidentpy(m)
+    m = PolynomialNARX(
+        ["1", "y[k-1]", "x1[k-2]*y[k-1]", "y[k-2]^2", "x2[k-1]"], [0.1, 0.5, -0.2, 0.05, 1.0]
+    )
+    codes, theta, _cols = to_sysidentpy(m)
     assert codes.tolist() == [[0, 0], [1001, 0], [2002, 1001], [1002, 1002], [3001, 0]]
     back = from_sysidentpy(codes, theta)
     assert back == m
@@ -39,8 +40,14 @@ def test_sysidentpy_model_import_simulates_identically():
     y = np.zeros(600)
     for k in range(2, 600):
         y[k] = 0.5 * y[k - 1] + 0.3 * x[k - 1] + 0.1 * x[k - 2] * y[k - 1]
-    fr = FROLS(order_selection=True, ylag=2, xlag=2, basis_function=Polynomial(degree=2),
-               estimator=LeastSquares(), info_criteria="aic")
+    fr = FROLS(
+        order_selection=True,
+        ylag=2,
+        xlag=2,
+        basis_function=Polynomial(degree=2),
+        estimator=LeastSquares(),
+        info_criteria="aic",
+    )
     fr.fit(X=x[:, None], y=y[:, None])
     ours = from_sysidentpy_model(fr)
     y_sip = fr.predict(X=x[:, None], y=y[:2, None]).ravel()

@@ -13,8 +13,14 @@ def _loop_free_run_reference(x):
     for k in range(1, len(x)):
         x2 = np.sign(x[k - 1] - x[k - 2]) if k >= 2 else 0.0
         x3 = np.sign(y[k - 1] - y[k - 2]) if k >= 2 else 0.0
-        y[k] = (0.3790 * y[k - 1] + 0.2721 * x[k - 1] + 0.2166 * x2 + 0.4874 * x3
-                - 0.0574 * y[k - 1] * x3 - 0.2749 * y[k - 1] * x2 * x3)
+        y[k] = (
+            0.3790 * y[k - 1]
+            + 0.2721 * x[k - 1]
+            + 0.2166 * x2
+            + 0.4874 * x3
+            - 0.0574 * y[k - 1] * x3
+            - 0.2749 * y[k - 1] * x2 * x3
+        )
     return y
 
 
@@ -55,8 +61,11 @@ def test_plant_view_equals_free_run(eq13_data):
 
 def test_save_load_bit_for_bit(tmp_path, eq13_data):
     x, _ = eq13_data
-    m = PolynomialNARX(paper_model().terms, paper_model().coefficients * (1 + 1e-13 * np.pi),
-                       err=np.linspace(0.1, 0.6, 6))
+    m = PolynomialNARX(
+        paper_model().terms,
+        paper_model().coefficients * (1 + 1e-13 * np.pi),
+        err=np.linspace(0.1, 0.6, 6),
+    )
     path = tmp_path / "m.json"
     m.save(path)
     back = PolynomialNARX.load(path)
@@ -70,13 +79,22 @@ def test_save_load_bit_for_bit(tmp_path, eq13_data):
     "content, fragment",
     [
         ('{"format": "hystnarx.PolynomialNARX", "schema_version": 1, "terms": [', "not valid JSON"),
-        ('{"format": "hystnarx.PolynomialNARX", "schema_version": 99, "terms": []}', "schema version"),
+        (
+            '{"format": "hystnarx.PolynomialNARX", "schema_version": 99, "terms": []}',
+            "schema version",
+        ),
         ('{"format": "other"}', "not a hystnarx model"),
-        ('[1, 2]', "JSON object"),
-        ('{"format": "hystnarx.PolynomialNARX", "schema_version": 1, '
-         '"terms": [{"term": "q[k-1]", "coefficient": 1.0}]}', "unknown variable"),
-        ('{"format": "hystnarx.PolynomialNARX", "schema_version": 1, '
-         '"terms": [{"term": "y[k-1]", "coefficient": "a"}]}', "not a finite number"),
+        ("[1, 2]", "JSON object"),
+        (
+            '{"format": "hystnarx.PolynomialNARX", "schema_version": 1, '
+            '"terms": [{"term": "q[k-1]", "coefficient": 1.0}]}',
+            "unknown variable",
+        ),
+        (
+            '{"format": "hystnarx.PolynomialNARX", "schema_version": 1, '
+            '"terms": [{"term": "y[k-1]", "coefficient": "a"}]}',
+            "not a finite number",
+        ),
     ],
 )
 def test_malformed_model_files(tmp_path, content, fragment):

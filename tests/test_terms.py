@@ -23,7 +23,7 @@ EQ13 = [
 
 @pytest.mark.parametrize(
     "text",
-    EQ13 + ["1", "x1[k-2]^2", "x2[k]*sign(x2[k-1])", "sign(y[k-3])*e[k-1]", "y[k-1]^3"],
+    [*EQ13, "1", "x1[k-2]^2", "x2[k]*sign(x2[k-1])", "sign(y[k-3])*e[k-1]", "y[k-1]^3"],
 )
 def test_text_round_trip(text):
     assert str(parse_term(text)) == text

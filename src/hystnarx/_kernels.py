@@ -5,7 +5,8 @@ A model is lowered to integer arrays (see :class:`TermTable`): for term ``t`` it
 generic kernel then serves every model, so no model is ever special-cased.
 
 The signal matrix ``S`` has one row per sample and one column per signal (layout in
-:func:`signal_row`). Input-derived rows are filled before a simulation; output-derived rows are written by
+:func:`signal_row`). Input-derived columns are filled before a simulation; output-derived
+columns are written by
 the kernels as the output is simulated.
 """
 
@@ -82,8 +83,9 @@ def signal_matrix(y: np.ndarray, x: np.ndarray, n_rows: int | None = None) -> np
     """
     n, m = x.shape
     S = np.zeros((n, n_rows or n_signal_rows(m)))
-    _fill_signals(S, np.ascontiguousarray(y, dtype=np.float64),
-                  np.ascontiguousarray(x, dtype=np.float64))
+    _fill_signals(
+        S, np.ascontiguousarray(y, dtype=np.float64), np.ascontiguousarray(x, dtype=np.float64)
+    )
     return S
 
 
@@ -164,7 +166,18 @@ def free_run_kernel(
 
 @njit(cache=True)
 def n_step_kernel(
-    S, Smeas, start, horizon, term_start, f_sig, f_lag, f_pow, coef, sdy_row, sy_row, max_lag,
+    S,
+    Smeas,
+    start,
+    horizon,
+    term_start,
+    f_sig,
+    f_lag,
+    f_pow,
+    coef,
+    sdy_row,
+    sy_row,
+    max_lag,
     limit,
 ):  # pragma: no cover - compiled
     """Block ``horizon``-step-ahead prediction: restart from measured data every block.

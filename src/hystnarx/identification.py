@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
+from numba import njit
 from numpy.typing import ArrayLike
 
 from ._kernels import TermTable, regressor_matrix, signal_matrix
@@ -175,37 +176,19 @@ def frols(
     """
     check_choice(criterion, "criterion", CRITERIA)
     check_choice(rule, "rule", ("first-minimum", "global-minimum"))
-    W = np.array(psi, dtype=np.float64, order="F", copy=True)
-    b = np.asarray(y, dtype=np.float64).reshape(-1)
-    n, m = W.shape
-    kmax = m if max_terms is None else int(check_scalar(max_terms, "max_terms", integer=True,
-                                                        low=1))
+    W = np.array(np.asarray(psi, dtype=np.float64).T, order="C", copy=True)
+    b = np.ascontiguousarray(y, dtype=np.float64).reshape(-1)
+    m, n = W.shape
+    kmax = (
+        m if max_terms is None else int(check_scalar(max_terms, "max_terms", integer=True, low=1))
+    )
     kmax = min(kmax, m, n - 1)
-    yy = float(b @ b) or np.finfo(float).eps
-    r = b.copy()
-    active = np.ones(m, dtype=bool)
-    norms0 = np.einsum("ij,ij->j", W, W)
-    order, errs, var = [], [], []
-    for _ in range(kmax):
-        ww = np.einsum("ij,ij->j", W, W)
-        ok = active & (ww > 1e-10 * np.maximum(norms0, np.finfo(float).tiny))
-        if not ok.any():
-            break
-        g = (W.T @ b) / np.where(ok, ww, 1.0)
-        err = np.where(ok, g * g * ww / yy, -1.0)
-        j = int(np.argmax(err))
-        q = W[:, j].copy()
-        qq = ww[j]
-        order.append(j)
-        errs.append(float(err[j]))
-        active[j] = False
-        r -= (q @ r) / qq * q
-        var.append(float(np.var(r, ddof=1)))
-        W -= np.outer(q, (q @ W) / qq)
-        if err_tol is not None and sum(errs) >= err_tol:
-            break
+    tol_sum = -1.0 if err_tol is None else float(err_tol)
+    order_a, err_a, var_a = _frols_kernel(W, b, kmax, tol_sum)
+    order, errs, var = list(order_a), list(err_a), list(var_a)
     sizes = np.arange(1, len(order) + 1)
     var_a = np.asarray(var)
+    yy = float(b @ b) or np.finfo(float).eps
     crit = _criterion(criterion, n, sizes, var_a, _VAR_FLOOR * yy / n)
     n_sel = _pick_size(crit, rule) if criterion != "none" else len(order)
     return FROLSResult(np.asarray(order, dtype=np.int64), np.asarray(errs), crit, n_sel, var_a)
@@ -239,6 +222,86 @@ def prune(
             break
         del cols[j]
     return cols
+
+
+@njit(cache=True)
+def _frols_kernel(W, b, kmax, err_tol):  # pragma: no cover - compiled
+    """Modified Gram–Schmidt FROLS on the rows of ``W`` (candidates × samples), in place."""
+    m, n = W.shape
+    yy = 0.0
+    for i in range(n):
+        yy += b[i] * b[i]
+    if yy == 0.0:
+        yy = 2.220446049250313e-16
+    ww = np.empty(m)
+    wb = np.empty(m)
+    norm0 = np.empty(m)
+    for j in range(m):
+        s1 = 0.0
+        s2 = 0.0
+        for i in range(n):
+            s1 += W[j, i] * W[j, i]
+            s2 += W[j, i] * b[i]
+        ww[j] = s1
+        wb[j] = s2
+        norm0[j] = max(s1, 1e-300)
+    active = np.ones(m, dtype=np.bool_)
+    r = b.copy()
+    order = np.empty(kmax, dtype=np.int64)
+    errs = np.empty(kmax)
+    var = np.empty(kmax)
+    total = 0.0
+    count = 0
+    for _step in range(kmax):
+        best = -1
+        best_err = -1.0
+        for j in range(m):
+            if active[j] and ww[j] > 1e-10 * norm0[j]:
+                e = wb[j] * wb[j] / (ww[j] * yy)
+                if e > best_err:
+                    best_err = e
+                    best = j
+        if best < 0:
+            break
+        active[best] = False
+        q = W[best]
+        qq = ww[best]
+        qr = 0.0
+        for i in range(n):
+            qr += q[i] * r[i]
+        c = qr / qq
+        mean = 0.0
+        for i in range(n):
+            r[i] -= c * q[i]
+            mean += r[i]
+        mean /= n
+        ss = 0.0
+        for i in range(n):
+            ss += (r[i] - mean) ** 2
+        order[count] = best
+        errs[count] = best_err
+        var[count] = ss / (n - 1)
+        count += 1
+        total += best_err
+        for j in range(m):
+            if not active[j]:
+                continue
+            w = W[j]
+            d = 0.0
+            for i in range(n):
+                d += q[i] * w[i]
+            f = d / qq
+            s1 = 0.0
+            s2 = 0.0
+            for i in range(n):
+                w[i] -= f * q[i]
+                s1 += w[i] * w[i]
+                s2 += w[i] * b[i]
+            ww[j] = s1
+            wb[j] = s2
+        if err_tol >= 0.0 and total >= err_tol:
+            break
+    return order[:count], errs[:count], var[:count]
 
 
 def _pick_size(crit: np.ndarray, rule: str) -> int:
@@ -363,7 +426,11 @@ class NARXIdentifier:
             sign_output="y" in self.sign_signals,
         )
         return candidate_terms(
-            n_inputs, degree=self.degree, y_lags=self.y_lags, x_lags=self.x_lags, signals=sig,
+            n_inputs,
+            degree=self.degree,
+            y_lags=self.y_lags,
+            x_lags=self.x_lags,
+            signals=sig,
             constant=self.constant,
         )
 
@@ -383,8 +450,8 @@ class NARXIdentifier:
         start = max(max_lag_of(cands), noise_lags, 1)
         if ya.shape[0] - start <= len(cands) and self.selection == "none":
             raise InputError(
-                "y", f"{ya.shape[0]} samples are too few for {len(cands)} terms with max lag "
-                f"{start}"
+                "y",
+                f"{ya.shape[0]} samples are too few for {len(cands)} terms with max lag {start}",
             )
         if ya.shape[0] <= start + 1:
             raise InputError("y", f"needs more than {start + 1} samples for lags up to {start}")
@@ -394,8 +461,9 @@ class NARXIdentifier:
         self.candidates_ = cands
         self.frols_ = None
         if self.selection == "frols":
-            res = frols(psi, target, max_terms=self.max_terms, criterion=self.criterion,
-                        rule=self.rule)
+            res = frols(
+                psi, target, max_terms=self.max_terms, criterion=self.criterion, rule=self.rule
+            )
             self.frols_ = res
             idx = res.order[: res.n_selected]
             err = res.err[: res.n_selected]
@@ -433,8 +501,6 @@ class NARXIdentifier:
         return [*chosen, *noise_terms], full, err
 
 
-def identify(
-    x: ArrayLike, y: ArrayLike, **options
-) -> PolynomialNARX:
+def identify(x: ArrayLike, y: ArrayLike, **options) -> PolynomialNARX:
     """Convenience wrapper: ``NARXIdentifier(**options).fit(x, y).model_``."""
     return NARXIdentifier(**options).fit(x, y).model_

@@ -69,8 +69,9 @@ def from_sysidentpy(
             sig = OUTPUT if var == 1 else mapping.get(var - 1, input_signal(var - 1))
             factors.append(Factor(sig, lag))
         terms.append(Term.of(factors))
-    return PolynomialNARX(terms, theta, n_inputs=n_inputs,
-                          metadata={"source": "imported from SysIdentPy codes"})
+    return PolynomialNARX(
+        terms, theta, n_inputs=n_inputs, metadata={"source": "imported from SysIdentPy codes"}
+    )
 
 
 def from_sysidentpy_model(fitted: Any, **kwargs) -> PolynomialNARX:
@@ -78,7 +79,9 @@ def from_sysidentpy_model(fitted: Any, **kwargs) -> PolynomialNARX:
     try:
         codes, theta = fitted.final_model, fitted.theta
     except AttributeError:
-        raise InputError("fitted", "is not a fitted SysIdentPy model (no final_model/theta)") from None
+        raise InputError(
+            "fitted", "is not a fitted SysIdentPy model (no final_model/theta)"
+        ) from None
     return from_sysidentpy(codes, theta, **kwargs)
 
 
@@ -109,14 +112,20 @@ def to_sysidentpy(
                 raise InputError("model", f"noise term {t} has no SysIdentPy code")
             elif derived_as_inputs:
                 if s.depends_on_output:
-                    raise InputError("model", f"{s.name} depends on the output; SysIdentPy "
-                                     "cannot compute it during simulation")
+                    raise InputError(
+                        "model",
+                        f"{s.name} depends on the output; SysIdentPy "
+                        "cannot compute it during simulation",
+                    )
                 if s not in columns:
                     columns.append(s)
                 var = columns.index(s) + 2
             else:
-                raise InputError("model", f"term {t} uses {s.name}, which SysIdentPy cannot "
-                                 "express (pass derived_as_inputs=True to map it to an input)")
+                raise InputError(
+                    "model",
+                    f"term {t} uses {s.name}, which SysIdentPy cannot "
+                    "express (pass derived_as_inputs=True to map it to an input)",
+                )
             row += [var * 1000 + f.lag] * f.power
         rows.append(row)
     width = max((len(r) for r in rows), default=1) or 1

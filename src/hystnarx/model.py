@@ -93,9 +93,7 @@ class PolynomialNARX:
         if isinstance(n_inputs, bool) or not isinstance(n_inputs, (int, np.integer)):
             raise InputError("n_inputs", f"must be an integer, got {n_inputs!r}")
         if n_inputs < needed:
-            raise InputError(
-                "n_inputs", f"is {n_inputs} but term(s) read input x{needed}"
-            )
+            raise InputError("n_inputs", f"is {n_inputs} but term(s) read input x{needed}")
         self.n_inputs = int(n_inputs)
         self.err = None if err is None else np.asarray(err, dtype=np.float64).reshape(-1)
         if self.err is not None and self.err.shape[0] != len(self.terms):
@@ -147,7 +145,9 @@ class PolynomialNARX:
     def _prepare(self, x: ArrayLike, y: ArrayLike | None) -> tuple[np.ndarray, np.ndarray]:
         xa = as_inputs(x, "x")
         if xa.shape[1] != self.n_inputs:
-            raise InputError("x", f"has {xa.shape[1]} input column(s); the model has {self.n_inputs}")
+            raise InputError(
+                "x", f"has {xa.shape[1]} input column(s); the model has {self.n_inputs}"
+            )
         if y is None:
             return xa, np.zeros(xa.shape[0])
         ya = as_signal(y, "y")
@@ -158,8 +158,9 @@ class PolynomialNARX:
     def _check_length(self, n: int) -> None:
         if n <= self.start:
             raise InputError(
-                "x", f"needs more than {self.start} samples for a model with max lag "
-                f"{self.max_lag}, got {n}"
+                "x",
+                f"needs more than {self.start} samples for a model with max lag "
+                f"{self.max_lag}, got {n}",
             )
 
     def regressor_matrix(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
@@ -182,7 +183,13 @@ class PolynomialNARX:
         if self.has_noise_terms:
             t = self._table
             return one_step_noise_kernel(
-                S, self.start, t.term_start, t.f_sig, t.f_lag, t.f_pow, self.coefficients,
+                S,
+                self.start,
+                t.term_start,
+                t.f_sig,
+                t.f_lag,
+                t.f_pow,
+                self.coefficients,
                 t.rows[2],
             )
         yhat = ya.copy()
@@ -232,8 +239,17 @@ class PolynomialNARX:
         t = self._table
         lim = self._limit(limit)
         bad = free_run_kernel(
-            S, self.start, n, t.term_start, t.f_sig, t.f_lag, t.f_pow, self.coefficients,
-            t.rows[0], t.rows[1], lim,
+            S,
+            self.start,
+            n,
+            t.term_start,
+            t.f_sig,
+            t.f_lag,
+            t.f_pow,
+            self.coefficients,
+            t.rows[0],
+            t.rows[1],
+            lim,
         )
         return self._finish(S[:, 0].copy(), bad, on_divergence, lim)
 
@@ -256,8 +272,19 @@ class PolynomialNARX:
         t = model._table
         lim = self._limit(limit)
         bad = n_step_kernel(
-            S, Smeas, self.start, horizon, t.term_start, t.f_sig, t.f_lag, t.f_pow,
-            model.coefficients, t.rows[0], t.rows[1], self.start, lim,
+            S,
+            Smeas,
+            self.start,
+            horizon,
+            t.term_start,
+            t.f_sig,
+            t.f_lag,
+            t.f_pow,
+            model.coefficients,
+            t.rows[0],
+            t.rows[1],
+            self.start,
+            lim,
         )
         return self._finish(S[:, 0].copy(), bad, "raise", lim)
 
@@ -299,8 +326,11 @@ class PolynomialNARX:
         for i, (t, c) in enumerate(zip(self.terms, self.coefficients)):
             mag = f"{abs(c):.{precision}f}"
             body = t.latex() if style == "latex" else str(t)
-            piece = mag if t.is_constant else (f"{mag}\\,{body}" if style == "latex" else
-                                               f"{mag}*{body}")
+            piece = (
+                mag
+                if t.is_constant
+                else (f"{mag}\\,{body}" if style == "latex" else f"{mag}*{body}")
+            )
             sign = "-" if c < 0 else "+"
             parts.append((f"-{piece}" if c < 0 else piece) if i == 0 else f" {sign} {piece}")
         lhs = "y_{k}" if style == "latex" else "y[k]"
@@ -329,7 +359,10 @@ class PolynomialNARX:
         return self.summary()
 
     def __repr__(self) -> str:
-        return f"PolynomialNARX(n_terms={self.n_terms}, n_inputs={self.n_inputs}, max_lag={self.max_lag})"
+        return (
+            f"PolynomialNARX(n_terms={self.n_terms}, n_inputs={self.n_inputs}, "
+            f"max_lag={self.max_lag})"
+        )
 
     # ------------------------------------------------------------------ persistence
     def to_dict(self) -> dict[str, Any]:
@@ -371,14 +404,19 @@ class PolynomialNARX:
                 raise ModelFileError(f"{source}: terms[{i}] needs 'term' and 'coefficient'")
             c = row["coefficient"]
             if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
-                raise ModelFileError(f"{source}: terms[{i}] coefficient {c!r} is not a finite number")
+                raise ModelFileError(
+                    f"{source}: terms[{i}] coefficient {c!r} is not a finite number"
+                )
             terms.append(row["term"])
             coefs.append(float(c))
             errs.append(row.get("err"))
         err = None if any(e is None for e in errs) else errs
         try:
             return cls(
-                terms, coefs, n_inputs=data.get("n_inputs"), err=err,
+                terms,
+                coefs,
+                n_inputs=data.get("n_inputs"),
+                err=err,
                 metadata=data.get("metadata") or {},
             )
         except (TermSyntaxError, InputError) as exc:

@@ -507,8 +507,10 @@ def _lags_for(signal: Signal, y_lags: Sequence[int], x_lags: Sequence[int]) -> S
 
 
 def _as_lags(lags: int | Sequence[int], name: str, *, min_lag: int) -> list[int]:
-    vals = list(range(min_lag if min_lag > 0 else 1, lags + 1)) if isinstance(lags, int) else list(
-        lags
+    vals = (
+        list(range(min_lag if min_lag > 0 else 1, lags + 1))
+        if isinstance(lags, int)
+        else list(lags)
     )
     if isinstance(lags, int) and lags < 1:
         raise InputError(name, f"must be ≥ 1, got {lags}")
@@ -561,7 +563,9 @@ def candidate_terms(
     sigs = list(signals) if signals is not None else base_signals(n_inputs)
     for s in sigs:
         if (s.input_index or 0) > n_inputs:
-            raise InputError("signals", f"{s.name} needs input x{s.input_index}; n_inputs={n_inputs}")
+            raise InputError(
+                "signals", f"{s.name} needs input x{s.input_index}; n_inputs={n_inputs}"
+            )
     atoms = [Factor(s, lag) for s in sigs for lag in _lags_for(s, ylags, xlags)]
     terms: set[Term] = {Term()} if constant else set()
     for d in range(1, degree + 1):

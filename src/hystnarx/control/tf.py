@@ -210,12 +210,22 @@ class TransferFunction:
     def step_response(self, t: ArrayLike) -> np.ndarray:
         """Exact unit-step response ``y(t)`` (step applied at ``t = 0``, zero state).
 
-        Evaluated by the matrix exponential of the augmented system at every ``t``
-        (vectorised), so any time grid works. ``t`` is in the time unit of the function.
+        On a uniform grid starting at 0 this is the exact ZOH recursion (a held constant is
+        exactly a step, the delay included); on any other grid, the matrix exponential of
+        the augmented system at every ``t`` (vectorised). ``t`` is in the time unit of the
+        function.
         """
         t = as_signal(t, "t")
         if np.any(t < 0):
             raise InputError("t", "must be ≥ 0")
+        if t.size > 2 and t[0] == 0.0:
+            h = (t[-1] - t[0]) / (t.size - 1)
+            if h > 0 and np.allclose(np.diff(t), h, rtol=1e-9, atol=0.0):
+                b, a = _zoh(self.num, self.den, self.delay, h)
+                y = scipy.signal.lfilter(b, a, np.ones(t.size))
+                if not np.all(np.isfinite(y)):
+                    raise HystnarxError("step response overflowed (unstable system)")
+                return y
         tau = np.maximum(t - self.delay, 0.0)
         A, B, C, D = self._ss()
         n = A.shape[0]
@@ -523,7 +533,9 @@ class TFIdentificationResult:
     initial : str
         How the initial state was treated (``"zero"``, ``"steady"`` or ``"fit"``).
     initial_state_ : ndarray
-        The filter state used at ``k = 0`` (``lfilter`` ``zi`` of the discretised model).
+        ``"zero"``/``"steady"``: the ``lfilter`` state ``zi`` of the discretised model at
+        ``k = 0``; ``"fit"``: the ``n`` fitted coefficients of the free response (see
+        ``_sim_samples``), in sample time.
     method : str
         ``"oe"`` (output error) or ``"arx"`` (equation error only).
     success : bool
@@ -545,20 +557,33 @@ class TFIdentificationResult:
 
 
 def _sim_samples(num, den, delay, u, initial, zi_free=None):
-    """Simulate in sample time (T = 1); returns (y, zi)."""
+    """Simulate in sample time (T = 1); returns ``(y, state)``.
+
+    ``"zero"``/``"steady"``: ``state`` is the ``lfilter`` ``zi`` used. ``"fit"``: the
+    forced response with the delay line holding ``u[0]`` before the record, plus a free
+    (homogeneous) response ``lfilter([1], a, e)`` whose first ``n`` samples ``e`` are the
+    ``n = deg den`` fitted coefficients ``zi_free``; ``state`` is then ``e[:n]``.
+    """
     b, a = _zoh(num, den, delay, 1.0)
     m = max(len(a), len(b)) - 1
-    if initial == "zero" or m == 0:
+    if m == 0:
+        return scipy.signal.lfilter(b, a, u), np.zeros(0)
+    if initial == "zero":
         zi = np.zeros(m)
     elif initial == "steady":
-        zi = scipy.signal.lfilter_zi(b, a) * u[0] if m else np.zeros(0)
+        zi = scipy.signal.lfilter_zi(b, a) * u[0]
     else:
-        zi = np.zeros(m)
-        if zi_free is not None:
-            k = min(m, len(zi_free))
-            zi[:k] = zi_free[:k]
-    y = scipy.signal.lfilter(b, a, u, zi=zi)[0] if m else scipy.signal.lfilter(b, a, u)
-    return y, zi
+        pre = len(b)
+        u_ext = np.concatenate([np.full(pre, u[0]), u])
+        y = scipy.signal.lfilter(b, a, u_ext)[pre:]
+        n = len(den) - 1
+        coef = np.zeros(n) if zi_free is None else np.asarray(zi_free[:n], float)
+        if n:
+            e = np.zeros(u.size)
+            e[: min(n, u.size)] = coef[: u.size]
+            y = y + scipy.signal.lfilter([1.0], a, e)
+        return y, coef
+    return scipy.signal.lfilter(b, a, u, zi=zi)[0], zi
 
 
 def _arx_start(u, y, n, nk):
@@ -569,6 +594,7 @@ def _arx_start(u, y, n, nk):
     cols += [u[start - nk - j : N - nk - j] for j in range(0, n)]
     Phi = np.column_stack(cols)
     theta, *_ = np.linalg.lstsq(Phi, y[start:], rcond=None)
+    res = float(np.mean((Phi @ theta - y[start:]) ** 2))
     a = np.concatenate([[1.0], theta[:n]])
     zp = np.roots(a)
     sp = []
@@ -576,7 +602,7 @@ def _arx_start(u, y, n, nk):
         if abs(z) >= 0.999 or abs(z) < 1e-6 or (abs(z.imag) < 1e-12 and z.real <= 0):
             z = 0.9 if abs(z.imag) < 1e-12 else 0.9 * z / abs(z)
         sp.append(np.log(complex(z)))
-    return np.real(np.poly(sp))
+    return np.real(np.poly(sp)), res
 
 
 def _num_by_ls(u, y, den, m, delay, initial):
@@ -625,8 +651,8 @@ def identify_tf(
         simulated ZOH responses). ``"oe"`` (default): refine it by output error, i.e.
         :func:`scipy.optimize.least_squares` on ``y − ŷ`` with ``ŷ`` the simulated ZOH output.
     delay : float or None
-        Input delay in the unit ``time_unit`` (fixed). For ``"fopdt"``, ``None`` (or the
-        default 0 is ignored and) the delay is estimated; a positive number fixes it.
+        Input delay in the unit ``time_unit``, held fixed (default 0). For ``"fopdt"``,
+        ``None`` or 0 means "estimate it"; a positive number fixes it.
     initial : {"zero", "steady", "fit"}
         Initial state: at rest, in equilibrium with ``u[0]``, or (default) fitted as extra
         output-error parameters, which covers both and records cut out of a longer
@@ -690,9 +716,11 @@ def identify_tf(
 
     # --- equation-error start
     if fopdt and est_delay:
+        # rank integer delays by the equation-error residual, simulate the best three
+        ranked = sorted((_arx_start(u, y, 1, D + 1)[1], D) for D in range(int(cap) + 1))
         best = None
-        for D in range(0, int(cap) + 1):
-            den0 = _arx_start(u, y, 1, D + 1)
+        for _, D in ranked[:3]:
+            den0, _ = _arx_start(u, y, 1, D + 1)
             num0 = _num_by_ls(u, y, den0, 0, float(D), initial)
             ys, _ = _sim_samples(num0, den0, float(D), u, initial if initial != "fit" else "zero")
             cost = float(np.sum((y - ys) ** 2))
@@ -701,7 +729,7 @@ def identify_tf(
         _, den0, num0, d_s = best
     else:
         nk = math.floor(d_s) + 1
-        den0 = _arx_start(u, y, n, nk)
+        den0, _ = _arx_start(u, y, n, nk)
         num0 = _num_by_ls(u, y, den0, m, d_s, initial)
     init0 = initial if initial != "fit" else "zero"
     y0sim, zi0 = _sim_samples(num0, den0, d_s, u, init0)
@@ -725,7 +753,10 @@ def identify_tf(
             b, a, L, z = unpack(p)
             if fit_delay and L < 0:
                 L = 0.0
-            ys, _ = _sim_samples(b, a, L, u, initial, z)
+            try:
+                ys, _ = _sim_samples(b, a, L, u, initial, z)
+            except (ValueError, np.linalg.LinAlgError):
+                return np.full(N, 1e6 * (np.ptp(y) + 1))
             r = ys - y
             if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e6 * (np.ptp(y) + 1):
                 return np.full(N, 1e6 * (np.ptp(y) + 1))
@@ -739,11 +770,9 @@ def identify_tf(
             lb.append(0.0)
             ub.append(max(cap, 1.0))
         if initial == "fit":
-            # a generous number of state entries; lfilter's zi length depends on the delay
-            n_zi = n + math.ceil(cap if fit_delay else d_s) + 1
-            p0 += [0.0] * n_zi
-            lb += [-np.inf] * n_zi
-            ub += [np.inf] * n_zi
+            p0 += [0.0] * n
+            lb += [-np.inf] * n
+            ub += [np.inf] * n
         p0 = np.asarray(p0, float)
         p0 = np.clip(p0, np.asarray(lb) + 1e-9 * np.isfinite(lb), ub)
         sol = scipy.optimize.least_squares(

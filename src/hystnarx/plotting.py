@@ -1,0 +1,420 @@
+"""Figures for the reproduction report (paper Figs. 6–10), without pyplot.
+
+Every helper takes plain arrays and returns a :class:`matplotlib.figure.Figure` attached to an
+Agg canvas; nothing touches ``matplotlib.pyplot`` or its global figure manager, so the helpers
+are safe in libraries, tests and worker processes. The house style (sizes suited to an HTML
+report about 900 px wide, grid, legends, labelled axes with units) is applied through a
+temporary ``rc_context`` while each figure is built and saved.
+
+Output is deterministic: :func:`save_figure`, :func:`render_png` and :func:`render_svg` strip
+the date and software version from the metadata and fix ``svg.hashsalt``, so the same figure
+gives the same bytes on every run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
+
+from ._fileio import atomic_write_bytes, check_output_path
+from ._validation import as_signal
+from .errors import InputError
+
+__all__ = [
+    "DPI",
+    "FIGSIZE",
+    "bounding_structure_overlay",
+    "new_figure",
+    "render_png",
+    "render_svg",
+    "save_figure",
+    "step_responses",
+    "time_series",
+    "tracking",
+    "xy_loops",
+]
+
+#: Default figure size in inches (≈ 900 × 430 px at :data:`DPI`).
+FIGSIZE: tuple[float, float] = (7.5, 3.6)
+#: Default raster resolution (dots per inch) of the PNG files.
+DPI: int = 120
+
+# Colour-blind-safe qualitative palette (Okabe & Ito), then matplotlib's tab10 as a fallback.
+_COLORS = [
+    "#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442",
+]
+_REF_STYLE = {"color": "0.15", "linestyle": "--", "linewidth": 1.2}
+
+_STYLE: dict[str, object] = {
+    "figure.dpi": DPI,
+    "savefig.dpi": DPI,
+    "figure.facecolor": "white",
+    "savefig.facecolor": "white",
+    "font.size": 9.5,
+    "font.family": "DejaVu Sans",
+    "axes.titlesize": 10.5,
+    "axes.titleweight": "semibold",
+    "axes.labelsize": 9.5,
+    "axes.grid": True,
+    "axes.axisbelow": True,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "axes.prop_cycle": matplotlib.cycler(color=_COLORS),
+    "grid.color": "0.88",
+    "grid.linewidth": 0.7,
+    "lines.linewidth": 1.4,
+    "legend.fontsize": 8.5,
+    "legend.frameon": True,
+    "legend.framealpha": 0.9,
+    "legend.edgecolor": "0.85",
+    "xtick.labelsize": 8.5,
+    "ytick.labelsize": 8.5,
+    "svg.fonttype": "path",
+    "svg.hashsalt": "hystnarx",
+    "path.simplify": True,
+}
+
+
+@contextlib.contextmanager
+def _style() -> Iterator[None]:
+    with matplotlib.rc_context(_STYLE):
+        yield
+
+
+def new_figure(
+    nrows: int = 1,
+    ncols: int = 1,
+    *,
+    figsize: tuple[float, float] | None = None,
+    sharex: bool = False,
+    height_ratios: list[float] | None = None,
+) -> tuple[Figure, np.ndarray]:
+    """A styled ``Figure`` on an Agg canvas and its axes (always a 2-D object array).
+
+    This is the building block of the helpers below; use it for figures they do not cover.
+    """
+    with _style():
+        fig = Figure(figsize=figsize or FIGSIZE, layout="constrained")
+        FigureCanvasAgg(fig)
+        gridspec_kw = {"height_ratios": height_ratios} if height_ratios else None
+        axes = fig.subplots(
+            nrows, ncols, sharex=sharex, squeeze=False, gridspec_kw=gridspec_kw
+        )
+    return fig, axes
+
+
+def _finish_axes(ax: Axes, *, xlabel: str, ylabel: str, title: str | None, legend: bool) -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, loc="left")
+    if legend and ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best")
+
+
+def _series(series: Mapping[str, ArrayLike], name: str, n: int | None = None) -> dict:
+    if not isinstance(series, Mapping) or not series:
+        raise InputError(name, "must be a non-empty dict {label: values}")
+    out = {}
+    for label, y in series.items():
+        arr = as_signal(y, f"{name}[{label!r}]")
+        if n is not None and arr.size != n:
+            raise InputError(f"{name}[{label!r}]", f"has {arr.size} samples but t has {n}")
+        out[str(label)] = arr
+    return out
+
+
+def _pairs(pairs: Mapping[str, tuple[ArrayLike, ArrayLike]], name: str) -> dict:
+    if not isinstance(pairs, Mapping) or not pairs:
+        raise InputError(name, "must be a non-empty dict {label: (x, y)}")
+    out = {}
+    for label, xy in pairs.items():
+        if not isinstance(xy, (tuple, list)) or len(xy) != 2:
+            raise InputError(f"{name}[{label!r}]", "must be a pair (x, y)")
+        x = as_signal(xy[0], f"{name}[{label!r}] x")
+        y = as_signal(xy[1], f"{name}[{label!r}] y")
+        if x.size != y.size:
+            raise InputError(f"{name}[{label!r}]", f"x has {x.size} samples but y has {y.size}")
+        out[str(label)] = (x, y)
+    return out
+
+
+def time_series(
+    t: ArrayLike,
+    series: Mapping[str, ArrayLike],
+    *,
+    xlabel: str = "time (s)",
+    ylabel: str,
+    title: str | None = None,
+    figsize: tuple[float, float] | None = None,
+) -> Figure:
+    """Signals against time, one line per entry of ``series`` (e.g. Fig. 6a, free-run).
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time axis (units given by ``xlabel``, seconds by default).
+    series : dict of str to array_like, shape (N,)
+        ``{legend label: values}``; drawn in insertion order.
+    xlabel, ylabel : str
+        Axis labels *with units*, e.g. ``"output y (V)"``.
+    title : str, optional
+        Axes title (left aligned).
+    """
+    tt = as_signal(t, "t")
+    ys = _series(series, "series", tt.size)
+    fig, axes = new_figure(figsize=figsize)
+    ax = axes[0, 0]
+    with _style():
+        for label, y in ys.items():
+            ax.plot(tt, y, label=label)
+        ax.set_xlim(tt[0], tt[-1])
+        _finish_axes(ax, xlabel=xlabel, ylabel=ylabel, title=title, legend=len(ys) > 1)
+    return fig
+
+
+def xy_loops(
+    pairs: Mapping[str, tuple[ArrayLike, ArrayLike]],
+    *,
+    xlabel: str = "input x (V)",
+    ylabel: str = "output y (V)",
+    title: str | None = None,
+    figsize: tuple[float, float] | None = (5.6, 4.2),
+) -> Figure:
+    """Input–output (hysteresis) loops, one curve per entry (Figs. 6b and 7).
+
+    Parameters
+    ----------
+    pairs : dict of str to (x, y)
+        ``{legend label: (x values, y values)}``, e.g. ``{"circuit": (u, y), "model": (u, ŷ)}``.
+    xlabel, ylabel : str
+        Axis labels with units.
+    """
+    ps = _pairs(pairs, "pairs")
+    fig, axes = new_figure(figsize=figsize)
+    ax = axes[0, 0]
+    with _style():
+        for label, (x, y) in ps.items():
+            ax.plot(x, y, label=label, linewidth=1.1)
+        _finish_axes(ax, xlabel=xlabel, ylabel=ylabel, title=title, legend=True)
+    return fig
+
+
+def step_responses(
+    t: ArrayLike,
+    ref: ArrayLike,
+    responses: Mapping[str, ArrayLike],
+    *,
+    xlabel: str = "time (s)",
+    ylabel: str = "output y (V)",
+    title: str | None = None,
+    ref_label: str = "reference",
+    figsize: tuple[float, float] | None = None,
+) -> Figure:
+    """Closed-loop step responses against their reference (Figs. 8 and 9).
+
+    The reference is drawn dashed in dark grey, the responses in the palette colours.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time axis.
+    ref : array_like, shape (N,)
+        Reference signal y_ref.
+    responses : dict of str to array_like, shape (N,)
+        ``{label: output}``, e.g. ``{"compensated": y_c, "no compensation": y_u}``.
+    """
+    tt = as_signal(t, "t")
+    r = as_signal(ref, "ref")
+    if r.size != tt.size:
+        raise InputError("ref", f"has {r.size} samples but t has {tt.size}")
+    ys = _series(responses, "responses", tt.size)
+    fig, axes = new_figure(figsize=figsize)
+    ax = axes[0, 0]
+    with _style():
+        ax.plot(tt, r, label=ref_label, **_REF_STYLE)
+        for label, y in ys.items():
+            ax.plot(tt, y, label=label)
+        ax.set_xlim(tt[0], tt[-1])
+        _finish_axes(ax, xlabel=xlabel, ylabel=ylabel, title=title, legend=True)
+    return fig
+
+
+def tracking(
+    t: ArrayLike,
+    ref: ArrayLike,
+    y: ArrayLike,
+    *,
+    xlabel: str = "time (s)",
+    ylabel: str = "output y (V)",
+    title: str | None = None,
+    label: str = "output",
+    ref_label: str = "reference",
+    figsize: tuple[float, float] | None = (7.5, 4.6),
+) -> Figure:
+    """Reference tracking (Fig. 10): output against reference above, error ``ref − y`` below.
+
+    Parameters
+    ----------
+    t, ref, y : array_like, shape (N,)
+        Time axis, reference y_ref and measured output y (same units as ``ylabel``).
+    """
+    tt = as_signal(t, "t")
+    r = as_signal(ref, "ref")
+    yy = as_signal(y, "y")
+    for name, arr in (("ref", r), ("y", yy)):
+        if arr.size != tt.size:
+            raise InputError(name, f"has {arr.size} samples but t has {tt.size}")
+    fig, axes = new_figure(2, 1, figsize=figsize, sharex=True, height_ratios=[2.2, 1.0])
+    top, bottom = axes[0, 0], axes[1, 0]
+    unit = _unit_of(ylabel)
+    with _style():
+        top.plot(tt, r, label=ref_label, **_REF_STYLE)
+        top.plot(tt, yy, label=label, color=_COLORS[0])
+        top.set_xlim(tt[0], tt[-1])
+        _finish_axes(top, xlabel="", ylabel=ylabel, title=title, legend=True)
+        bottom.plot(tt, r - yy, color=_COLORS[1], linewidth=1.0)
+        bottom.axhline(0.0, color="0.4", linewidth=0.8)
+        _finish_axes(
+            bottom, xlabel=xlabel, ylabel=f"error{f' ({unit})' if unit else ''}", title=None,
+            legend=False,
+        )
+    return fig
+
+
+def bounding_structure_overlay(
+    x: ArrayLike,
+    loading: ArrayLike,
+    unloading: ArrayLike,
+    loops: Mapping[str, tuple[ArrayLike, ArrayLike]] | None = None,
+    *,
+    loading_stable: ArrayLike | None = None,
+    unloading_stable: ArrayLike | None = None,
+    xlabel: str = "input x (V)",
+    ylabel: str = "output y (V)",
+    title: str | None = None,
+    figsize: tuple[float, float] | None = (5.6, 4.2),
+) -> Figure:
+    """The bounding structure H (Def. 6) over measured or simulated loops.
+
+    Draws the loading (φ = +1) and unloading (φ = −1) equilibrium curves ȳ(x̄) of eq. 14
+    over the loops; where a stability mask is given (Lemma 7, eq. 15), locally unstable
+    parts are drawn dotted.
+
+    Parameters
+    ----------
+    x : array_like, shape (M,)
+        Grid of steady-state inputs x̄.
+    loading, unloading : array_like, shape (M,)
+        Equilibrium outputs on the grid. NaN is allowed and leaves a gap (no equilibrium).
+    loops : dict of str to (x, y), optional
+        Loops drawn underneath in light colours, e.g. ``{"circuit": (u, y)}``.
+    loading_stable, unloading_stable : array_like of bool, shape (M,), optional
+        Local stability of each equilibrium; unstable points are drawn dotted.
+    """
+    xx = as_signal(x, "x")
+    branches = {}
+    for name, arr, mask in (
+        ("loading", loading, loading_stable),
+        ("unloading", unloading, unloading_stable),
+    ):
+        a = as_signal(arr, name, allow_nonfinite=True)
+        if a.size != xx.size:
+            raise InputError(name, f"has {a.size} samples but x has {xx.size}")
+        if np.isinf(a).any():
+            raise InputError(name, "contains an infinite value (use NaN for 'no equilibrium')")
+        if mask is None:
+            m = np.ones(a.size, dtype=bool)
+        else:
+            m = np.asarray(mask)
+            if m.dtype != bool or m.shape != a.shape:
+                raise InputError(f"{name}_stable", f"must be a bool array of shape {a.shape}")
+        branches[name] = (a, m)
+    ps = _pairs(loops, "loops") if loops else {}
+    fig, axes = new_figure(figsize=figsize)
+    ax = axes[0, 0]
+    loop_colors = ["0.62", "#9ecae1", "#fdae6b", "#a1d99b"]
+    with _style():
+        for i, (label, (lx, ly)) in enumerate(ps.items()):
+            ax.plot(lx, ly, color=loop_colors[i % len(loop_colors)], linewidth=1.0, label=label)
+        for (name, (a, m)), color, sym in zip(
+            branches.items(), (_COLORS[1], _COLORS[0]), ("φ = +1", "φ = −1")
+        ):
+            stable = np.where(m, a, np.nan)
+            unstable = np.where(~m, a, np.nan)
+            ax.plot(xx, stable, color=color, linewidth=2.0, label=f"{name} ({sym})")
+            if (~m & np.isfinite(a)).any():
+                ax.plot(xx, unstable, color=color, linewidth=1.6, linestyle=":",
+                        label=f"{name}, unstable")
+        _finish_axes(ax, xlabel=xlabel, ylabel=ylabel, title=title, legend=True)
+    return fig
+
+
+def _unit_of(label: str) -> str:
+    """The text inside the last parentheses of an axis label (``"y (V)"`` → ``"V"``)."""
+    if label.endswith(")") and "(" in label:
+        return label[label.rindex("(") + 1 : -1]
+    return ""
+
+
+# ---------------------------------------------------------------------------------------
+# Output
+# ---------------------------------------------------------------------------------------
+def _check_figure(fig: Figure) -> None:
+    if not isinstance(fig, Figure):
+        raise InputError("fig", f"must be a matplotlib Figure, got {type(fig).__name__}")
+    if not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+
+
+def render_png(fig: Figure, *, dpi: int = DPI) -> bytes:
+    """The figure as PNG bytes, without a software tag (deterministic)."""
+    _check_figure(fig)
+    buf = io.BytesIO()
+    with _style():
+        fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    return buf.getvalue()
+
+
+def render_svg(fig: Figure) -> bytes:
+    """The figure as SVG bytes, without date or creator and with stable element ids."""
+    _check_figure(fig)
+    buf = io.BytesIO()
+    with _style():
+        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
+    return buf.getvalue()
+
+
+def save_figure(
+    fig: Figure, path_without_ext: str | os.PathLike, *, dpi: int = DPI
+) -> tuple[Path, Path]:
+    """Write ``fig`` as ``<path>.png`` (raster, ``dpi``) and ``<path>.svg``, atomically.
+
+    A trailing ``.png`` or ``.svg`` on ``path_without_ext`` is dropped; any other suffix is
+    kept as part of the name (``"fig.v2"`` → ``fig.v2.png``).
+
+    Returns
+    -------
+    png_path, svg_path : pathlib.Path
+    """
+    base = Path(path_without_ext)
+    if base.suffix.lower() in (".png", ".svg"):
+        base = base.with_suffix("")
+    png_path = base.with_name(base.name + ".png")
+    svg_path = base.with_name(base.name + ".svg")
+    check_output_path(png_path, "path_without_ext")
+    png = render_png(fig, dpi=dpi)
+    svg = render_svg(fig)
+    atomic_write_bytes(png_path, png, name="path_without_ext")
+    atomic_write_bytes(svg_path, svg, name="path_without_ext")
+    return png_path, svg_path
