@@ -32,10 +32,20 @@ def main() -> None:
         loop_labels=["eq. 13 free run, slow triangle (4000 samples/cycle)"],
     )
     ax.set_title("Bounding structure H of eq. 13 (Def. 6) and a quasi-static loop")
-    ax.annotate("loading", xy=(1.0, h.loading[150, 0]), xytext=(0.2, 1.6),
-                arrowprops={"arrowstyle": "->", "color": "tab:red"}, color="tab:red")
-    ax.annotate("unloading", xy=(-1.0, h.unloading[50, 0]), xytext=(-0.6, -1.6),
-                arrowprops={"arrowstyle": "->", "color": "tab:green"}, color="tab:green")
+    ax.annotate(
+        "loading",
+        xy=(1.0, h.loading[150, 0]),
+        xytext=(0.2, 1.6),
+        arrowprops={"arrowstyle": "->", "color": "tab:red"},
+        color="tab:red",
+    )
+    ax.annotate(
+        "unloading",
+        xy=(-1.0, h.unloading[50, 0]),
+        xytext=(-0.6, -1.6),
+        arrowprops={"arrowstyle": "->", "color": "tab:green"},
+        color="tab:green",
+    )
     buf = io.BytesIO()
     ax.figure.savefig(buf, format="png", dpi=150)
     OUT.parent.mkdir(parents=True, exist_ok=True)

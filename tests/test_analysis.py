@@ -27,15 +27,11 @@ from hystnarx.terms import SIGN_DOUTPUT, Cluster, sign_dinput
 
 def quadratic_model() -> PolynomialNARX:
     """y_k = 0.5 y + 0.1 y² + 0.2 x + 0.3 sign(Δx): ȳ² − 5ȳ + 2x̄ + 3φ = 0."""
-    return PolynomialNARX(
-        ["y[k-1]", "y[k-1]^2", "x1[k-1]", "sign(dx1[k-1])"], [0.5, 0.1, 0.2, 0.3]
-    )
+    return PolynomialNARX(["y[k-1]", "y[k-1]^2", "x1[k-1]", "sign(dx1[k-1])"], [0.5, 0.1, 0.2, 0.3])
 
 
 def second_order(a1: float, a2: float) -> PolynomialNARX:
-    return PolynomialNARX(
-        ["y[k-1]", "y[k-2]", "x1[k-1]", "sign(dx1[k-1])"], [a1, a2, 0.2, 0.1]
-    )
+    return PolynomialNARX(["y[k-1]", "y[k-2]", "x1[k-1]", "sign(dx1[k-1])"], [a1, a2, 0.2, 0.1])
 
 
 # ------------------------------------------------------------------------- clusters
@@ -195,9 +191,7 @@ def test_output_direction_options():
 
 
 def test_multi_input_model_choose_input():
-    m = PolynomialNARX(
-        ["y[k-1]", "x1[k-1]", "x2[k-1]", "sign(dx2[k-1])"], [0.5, 0.2, 0.1, 0.3]
-    )
+    m = PolynomialNARX(["y[k-1]", "x1[k-1]", "x2[k-1]", "sign(dx2[k-1])"], [0.5, 0.2, 0.1, 0.3])
     (e,) = equilibria(m, 0.4, regime=-1, input=2, held={1: 1.0})
     assert e.y == pytest.approx((0.2 * 1.0 + 0.1 * 0.4 - 0.3) / 0.5)
     (e,) = equilibria(m, [1.0, 0.4], regime={2: 1})

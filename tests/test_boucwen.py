@@ -12,7 +12,7 @@ import scipy.io as sio
 from scipy.signal import cont2discrete, dlsim, lfilter
 
 from hystnarx.datasets import BOUCWEN_FILES, BoucWenData, find_boucwen_dir, load_boucwen
-from hystnarx.errors import DataFileError, InputError
+from hystnarx.errors import ConvergenceError, DataFileError, InputError
 from hystnarx.plants.base import Plant
 from hystnarx.plants.boucwen import (
     BoucWen,
@@ -298,3 +298,11 @@ def test_bad_input():
         simulate_benchmark(np.zeros(100), plant="boucwen")
     with pytest.raises(InputError, match="u_fine"):
         p.integrate(np.array([0.0, np.nan]))
+
+
+def test_general_exponent_and_blow_up():
+    u = 50 * np.random.default_rng(0).standard_normal(300)
+    y = BoucWen(nu=2.0, delta=0.5).simulate(u)  # bounded shape: gamma ± delta > 0
+    assert np.all(np.isfinite(y)) and 1e-4 < np.max(np.abs(y)) < 1e-2
+    with pytest.raises(ConvergenceError, match="did not converge"):
+        BoucWen(nu=2.0).simulate(u)  # gamma + delta < 0: z blows up, reported, no NaN

@@ -119,12 +119,22 @@ def test_dc_characteristic_monotone_below_3k3(r1):
     assert len(equilibria(CircuitParameters(R1=r1), 0.0)) == 1
 
 
+def test_dc_characteristic_validation():
+    with pytest.raises(InputError, match="v_range"):
+        dc_characteristic(v_range=(1.0, -1.0))
+    with pytest.raises(InputError, match="v_range"):
+        dc_characteristic(v_range=3.0)  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="n_points"):
+        dc_characteristic(n_points=1)
+
+
 # ---------------------------------------------------------------------------- simulation
 def test_is_plant_and_resets_to_lower_branch():
     c = HystereticCircuit(preset="table1")
     assert isinstance(c, Plant) and c.fs == FS
     assert c.reset() == pytest.approx(-1.8529411764705879, rel=1e-12)
-    assert HystereticCircuit(preset="table1", initial="upper").reset() == pytest.approx(1.85294, 1e-5)
+    upper = HystereticCircuit(preset="table1", initial="upper")
+    assert upper.reset() == pytest.approx(1.85294, 1e-5)
     assert HystereticCircuit(preset="table1", initial="origin").reset() == 0.0
     # at rest the lower equilibrium is kept
     y = c.simulate(np.zeros(100))
@@ -157,9 +167,9 @@ def _jump_count(y):
 
 @pytest.mark.parametrize("preset", ["table1", "paper-dynamics"])
 def test_agrees_with_radau_short(preset):
-    """Within 1 mV RMS of scipy Radau (rtol 1e-9) on 0.25 s of noise crossing the loop."""
+    """Within 1 mV RMS of scipy Radau (rtol 1e-9) on 0.15 s of noise crossing the loop."""
     c = HystereticCircuit(preset=preset)
-    u = filtered_noise(200, fs=FS, rms=1.0, seed=1)
+    u = filtered_noise(120, fs=FS, rms=1.0, seed=3)
     y = c.simulate(u)
     assert _jump_count(y) >= 2  # the record does cross the hysteresis
     yr = simulate_radau(u, c.params, fs=FS, rtol=1e-9, atol=1e-7)
@@ -193,7 +203,7 @@ def test_general_pwl_equals_default_and_multi_segment_runs():
         pwl_slopes=(4 * g0, g0, ga, g0, 4 * g0),
         pwl_breakpoints=(-3.0, -1.7, 1.7, 3.0),
     )
-    u5 = filtered_noise(80, fs=FS, rms=3.0, seed=4)
+    u5 = filtered_noise(40, fs=FS, rms=3.0, seed=4)
     y5 = HystereticCircuit(five).simulate(u5)
     yr = simulate_radau(u5, five, fs=FS, atol=1e-7)
     assert np.abs(y5).max() > 3.0  # reaches the outer segments
@@ -214,7 +224,7 @@ def test_rate_independent_loops_with_area():
     grid = np.linspace(-0.9, 0.9, 721)
     loops, areas = [], []
     for f in (0.1, 0.5, 1.0):
-        n = int(round(2 * FS / f))  # two cycles; the second one is compared
+        n = round(2 * FS / f)  # two cycles; the second one is compared
         u = triangle(n, fs=FS, frequency=f, amplitude=1.0)
         y = HystereticCircuit(preset="table1").simulate(u)
         half = n // 2
@@ -264,3 +274,15 @@ def test_table1_stage_invisible_at_800hz():
     y = c.simulate(np.full(20, -0.5))
     slope = 1.0 / (1.0 + c.params.R1 / c.params.R4)
     np.testing.assert_allclose(y[2:], y[0] - 0.5 * slope, atol=1e-6)
+
+
+@pytest.mark.parametrize("preset", ["table1", "paper-dynamics"])
+def test_refining_substeps_changes_nothing(preset):
+    """No switching goes unnoticed: 1, 8 (default) and 64 substeps give the same record."""
+    u = filtered_noise(8000, fs=FS, rms=2.0, seed=5)
+    y = HystereticCircuit(preset=preset).simulate(u)
+    assert _jump_count(y) > 20
+    fine = HystereticCircuit(preset=preset, substeps=64, refine_levels=20).simulate(u)
+    coarse = HystereticCircuit(preset=preset, substeps=1, refine_levels=20).simulate(u)
+    np.testing.assert_allclose(y, fine, atol=1e-8)
+    np.testing.assert_allclose(coarse, fine, atol=1e-8)

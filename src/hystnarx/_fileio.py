@@ -15,6 +15,13 @@ from typing import IO
 from .errors import InputError
 
 
+def _umask() -> int:
+    # mkstemp creates files readable by the owner only; outputs get the usual permissions.
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def check_output_path(path: str | os.PathLike, name: str = "output") -> Path:
     """Return ``path`` as a ``Path`` after checking that its folder exists."""
     p = Path(path)
@@ -41,6 +48,7 @@ def atomic_write(
     try:
         with os.fdopen(fd, mode, encoding=encoding) as fh:
             yield fh
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -6,8 +6,7 @@ generic kernel then serves every model, so no model is ever special-cased.
 
 The signal matrix ``S`` has one row per sample and one column per signal (layout in
 :func:`signal_row`). Input-derived columns are filled before a simulation; output-derived
-columns are written by
-the kernels as the output is simulated.
+columns are written by the kernels as the output is simulated.
 """
 
 from __future__ import annotations

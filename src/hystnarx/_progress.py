@@ -40,7 +40,7 @@ def format_duration(seconds: float) -> str:
         return f"{seconds:.2f} s"
     if seconds < 60.0:
         return f"{seconds:.1f} s"
-    minutes, rest = divmod(int(round(seconds)), 60)
+    minutes, rest = divmod(round(seconds), 60)
     return f"{minutes} min {rest:02d} s"
 
 
@@ -91,11 +91,7 @@ class Progress:
         stream: TextIO | None = None,
         clock: Callable[[], float] = time.perf_counter,
     ):
-        if (
-            isinstance(total_steps, bool)
-            or not isinstance(total_steps, int)
-            or total_steps < 1
-        ):
+        if isinstance(total_steps, bool) or not isinstance(total_steps, int) or total_steps < 1:
             raise InputError("total_steps", f"must be a positive integer, got {total_steps!r}")
         self.total_steps = total_steps
         self.enabled = bool(enabled)
@@ -145,8 +141,8 @@ class Progress:
             self._finish(self._current[0], failed=False)
         if self._count >= self.total_steps:
             raise InputError(
-                "total_steps", f"is {self.total_steps}, but step {self._count + 1} ({label!r}) "
-                "was started"
+                "total_steps",
+                f"is {self.total_steps}, but step {self._count + 1} ({label!r}) was started",
             )
         now = self._clock()
         if self._t0 is None:

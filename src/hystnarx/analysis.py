@@ -117,16 +117,20 @@ def cluster_table(model: PolynomialNARX, *, precision: int = 4, latex: bool = Fa
         members.setdefault(t.cluster, []).append(t)
     coefs = cluster_coefficients(model)
     rows = [
-        (str(cl), cl.latex() if latex else _sigma_text(cl), f"{val:.{precision}f}",
-         ", ".join(str(t) for t in members[cl]))
+        (
+            str(cl),
+            cl.latex() if latex else _sigma_text(cl),
+            f"{val:.{precision}f}",
+            ", ".join(str(t) for t in members[cl]),
+        )
         for cl, val in coefs.items()
     ]
     head = ("cluster", "name", "coefficient", "terms")
     widths = [max(len(head[j]), *(len(r[j]) for r in rows)) for j in range(3)]
     fmt = f"{{:<{widths[0]}}}  {{:<{widths[1]}}}  {{:>{widths[2]}}}  {{}}"
-    lines = [fmt.format(*head), "-" * (sum(widths) + 6 + len(head[3]))]
-    lines += [fmt.format(*r) for r in rows]
-    return "\n".join(lines)
+    body = [fmt.format(*r) for r in rows]
+    rule = "-" * max(len(line) for line in [fmt.format(*head), *body])
+    return "\n".join([fmt.format(*head), rule, *body])
 
 
 def _sigma_text(cl: Cluster) -> str:
@@ -198,8 +202,10 @@ def _regime_map(model: PolynomialNARX, regime: Any, input: int) -> dict[int, int
     if isinstance(regime, Mapping):
         out: dict[int, int] = {}
         for k, v in regime.items():
-            if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not (
-                1 <= k <= model.n_inputs
+            if (
+                isinstance(k, bool)
+                or not isinstance(k, (int, np.integer))
+                or not (1 <= k <= model.n_inputs)
             ):
                 raise InputError(
                     "regime", f"keys must be input numbers 1…{model.n_inputs}, got {k!r}"
@@ -222,8 +228,10 @@ def _x_vector(
         if not isinstance(held, Mapping):
             raise InputError("held", "must be a dict {input number: value}")
         for k, v in held.items():
-            if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not (
-                1 <= k <= model.n_inputs
+            if (
+                isinstance(k, bool)
+                or not isinstance(k, (int, np.integer))
+                or not (1 <= k <= model.n_inputs)
             ):
                 raise InputError(
                     "held", f"keys must be input numbers 1…{model.n_inputs}, got {k!r}"
@@ -687,9 +695,7 @@ def stability_interval(
             out[int(r)] = StabilityInterval(int(r), sig, _abs_lt_one_intervals(a), "exact")
             continue
         if x_bar is None:
-            raise InputError(
-                "x_bar", "the linearisation depends on ȳ (numerical case): give x_bar"
-            )
+            raise InputError("x_bar", "the linearisation depends on ȳ (numerical case): give x_bar")
         x = _x_vector(model, x_bar, input, held)
         base = _values(cm, x, regimes, dy)
 
@@ -837,13 +843,27 @@ class BoundingStructure:
             (self.unloading, "tab:green", "-", "unloading (φ = −1)"),
         ):
             for c in range(arr.shape[1]):
-                ax.plot(self.x, arr[:, c], color=colour, ls=style, lw=4.0, alpha=0.45,
-                        zorder=2, label=f"H: {name}" if c == 0 else None)
+                ax.plot(
+                    self.x,
+                    arr[:, c],
+                    color=colour,
+                    ls=style,
+                    lw=4.0,
+                    alpha=0.45,
+                    zorder=2,
+                    label=f"H: {name}" if c == 0 else None,
+                )
         colours = ("black", "tab:blue", "tab:purple", "tab:olive")
         for j, (lx, ly) in enumerate(loops):
             lab = labels[j] if j < len(labels) else f"loop {j + 1}"
-            ax.plot(np.asarray(lx), np.asarray(ly), color=colours[j % len(colours)], lw=1.0,
-                    zorder=3, label=lab)
+            ax.plot(
+                np.asarray(lx),
+                np.asarray(ly),
+                color=colours[j % len(colours)],
+                lw=1.0,
+                zorder=3,
+                label=lab,
+            )
         ax.set_xlabel(f"input {xi} ({units})")
         ax.set_ylabel(f"output y ({units})")
         ax.set_title("Bounding structure H (stable equilibria, Def. 6)")
@@ -984,9 +1004,8 @@ class HysteresisVerdict:
     y_sim: np.ndarray
 
     def __str__(self) -> str:
-        head = (
-            "Lemma 7 sufficient condition for rate-independent hysteresis: "
-            + ("HOLDS" if self.verdict else "NOT SATISFIED")
+        head = "Lemma 7 sufficient condition for rate-independent hysteresis: " + (
+            "HOLDS" if self.verdict else "NOT SATISFIED"
         )
         lines = [head, *(f"  - {r}" for r in self.reasons)]
         return "\n".join(lines)
@@ -1101,8 +1120,10 @@ def hysteresis_check(
         name = _REGIME_NAME[r]
         if continuum[r]:
             ok = False
-            reasons.append(f"{name}: the steady-state polynomial vanishes identically somewhere "
-                           "(a continuum of equilibria)")
+            reasons.append(
+                f"{name}: the steady-state polynomial vanishes identically somewhere "
+                "(a continuum of equilibria)"
+            )
         reason = _regime_reason(name, counts[r], bs.x, lo, hi)
         reasons.append(reason)
         if not np.all(np.asarray(counts[r]) == 1):
@@ -1136,8 +1157,7 @@ def hysteresis_check(
 
     # --- numerical confirmation: slow loading–unloading triangle
     xt = _triangle(lo, hi, period, cycles)
-    X = np.tile(np.array([bs.held.get(j, 0.0) for j in range(1, model.n_inputs + 1)]),
-                (xt.size, 1))
+    X = np.tile(np.array([bs.held.get(j, 0.0) for j in range(1, model.n_inputs + 1)]), (xt.size, 1))
     X[:, input - 1] = xt
     y0 = bs.unloading[0, 0] if np.isfinite(bs.unloading[0, 0]) else 0.0
     y = model.free_run(X, np.full(model.start, y0), on_divergence="flag")
@@ -1147,9 +1167,8 @@ def hysteresis_check(
         signed = _shoelace(x_sim, y_sim)
         area: float | None = abs(signed)
         signed_out: float | None = signed
-        msg = (
-            f"simulated slow triangle ({period} samples per cycle): loop area {area:.4g}"
-            + ("" if bounding_area is None else f" (bounding structure: {bounding_area:.4g})")
+        msg = f"simulated slow triangle ({period} samples per cycle): loop area {area:.4g}" + (
+            "" if bounding_area is None else f" (bounding structure: {bounding_area:.4g})"
         )
         reasons.append(msg)
     else:

@@ -176,8 +176,8 @@ class InverseLaw:
         check_choice(style, "style", ("text", "latex"))
         latex = style == "latex"
         xname = rf"x_{{{self.input},k}}" if latex else f"x{self.input}[k]"
-        ref = r"y_{\mathrm{ref},k+%d}" % self.lead if latex else f"yref[{_time(-self.lead)}]"
-        ref = ref.replace("k+0", "k").replace("[k+0]", "[k]")
+        ahead = _time(-self.lead)
+        ref = r"y_{\mathrm{ref}," + ahead + "}" if latex else f"yref[{ahead}]"
 
         def monomial(t: LawTerm, with_x: bool) -> str:
             parts = [self._factor_text(f, latex) for f in t.known.factors]
@@ -216,8 +216,7 @@ class InverseLaw:
                     body = f"{xname} = ({numerator}) / {denominator}"
         else:
             items = [(t.coefficient, monomial(t, True)) for t in self.terms]
-            lhs = "0" if latex else "0"
-            body = f"{lhs} = {signed_sum(items, False)} - {ref}"
+            body = f"0 = {signed_sum(items, False)} - {ref}"
             body += "  (solved for " + xname + ")"
         legend = []
         if self.has_increment_sign:

@@ -51,7 +51,14 @@ DPI: int = 120
 
 # Colour-blind-safe qualitative palette (Okabe & Ito), then matplotlib's tab10 as a fallback.
 _COLORS = [
-    "#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442",
+    "#0072B2",
+    "#D55E00",
+    "#009E73",
+    "#CC79A7",
+    "#E69F00",
+    "#56B4E9",
+    "#000000",
+    "#F0E442",
 ]
 _REF_STYLE = {"color": "0.15", "linestyle": "--", "linewidth": 1.2}
 
@@ -63,7 +70,7 @@ _STYLE: dict[str, object] = {
     "font.size": 9.5,
     "font.family": "DejaVu Sans",
     "axes.titlesize": 10.5,
-    "axes.titleweight": "semibold",
+    "axes.titleweight": "bold",
     "axes.labelsize": 9.5,
     "axes.grid": True,
     "axes.axisbelow": True,
@@ -107,9 +114,7 @@ def new_figure(
         fig = Figure(figsize=figsize or FIGSIZE, layout="constrained")
         FigureCanvasAgg(fig)
         gridspec_kw = {"height_ratios": height_ratios} if height_ratios else None
-        axes = fig.subplots(
-            nrows, ncols, sharex=sharex, squeeze=False, gridspec_kw=gridspec_kw
-        )
+        axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False, gridspec_kw=gridspec_kw)
     return fig, axes
 
 
@@ -286,7 +291,10 @@ def tracking(
         bottom.plot(tt, r - yy, color=_COLORS[1], linewidth=1.0)
         bottom.axhline(0.0, color="0.4", linewidth=0.8)
         _finish_axes(
-            bottom, xlabel=xlabel, ylabel=f"error{f' ({unit})' if unit else ''}", title=None,
+            bottom,
+            xlabel=xlabel,
+            ylabel=f"error{f' ({unit})' if unit else ''}",
+            title=None,
             legend=False,
         )
     return fig
@@ -354,8 +362,14 @@ def bounding_structure_overlay(
             unstable = np.where(~m, a, np.nan)
             ax.plot(xx, stable, color=color, linewidth=2.0, label=f"{name} ({sym})")
             if (~m & np.isfinite(a)).any():
-                ax.plot(xx, unstable, color=color, linewidth=1.6, linestyle=":",
-                        label=f"{name}, unstable")
+                ax.plot(
+                    xx,
+                    unstable,
+                    color=color,
+                    linewidth=1.6,
+                    linestyle=":",
+                    label=f"{name}, unstable",
+                )
         _finish_axes(ax, xlabel=xlabel, ylabel=ylabel, title=title, legend=True)
     return fig
 

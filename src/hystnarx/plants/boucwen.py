@@ -252,7 +252,9 @@ class BoucWen(Plant):
     gamma, delta : float
         Shape parameters γ, δ (dimensionless).
     nu : float
-        Exponent ν (≥ 1).
+        Exponent ν (≥ 1). With ν > 1 and ``gamma + delta < 0`` (the benchmark's shape) the
+        hysteretic force grows super-linearly on loading and blows up in finite time; the
+        simulation then raises :class:`~hystnarx.errors.ConvergenceError`.
     fs : float
         Output sample rate in Hz (> 0).
     upsample : int

@@ -45,7 +45,7 @@ inner segment. For each segment the exact zero-order-hold discretisation
 ``x⁺ = Φ x + Γ (B u + c)`` (augmented matrix exponential) is precomputed for the substep
 ``h = T_s/n_sub`` and its dyadic fractions ``h/2^j``, ``j = 0..J``. A substep is taken with
 the segment of its start; if the end lies in another segment the step is rejected and
-retried with halves, bisecting down to ``h/2^J`` (≈ 5 ns by default), so the switching time
+retried with halves, bisecting down to ``h/2^J`` (≈ 2.4 ns by default), so the switching time
 is located to within that resolution and the remaining part of the substep is completed in
 the new segment with the same dyadic pieces. Away from switchings the scheme is exact up to
 rounding; the error of a switching is of order ``|ΔG| |\\dot v| δ²/C_1`` (nanovolts). A
@@ -270,7 +270,7 @@ class CircuitParameters:
     @property
     def output_dc_gain(self) -> float:
         """DC gain ``H(0) = b0/a0`` of the output stage."""
-        b1, b0, a1, a0 = self.output_coefficients
+        _, b0, _, a0 = self.output_coefficients
         return b0 / a0
 
     def nic_current(self, v: ArrayLike) -> np.ndarray:
@@ -286,7 +286,7 @@ def _segment_system(p: CircuitParameters) -> tuple[np.ndarray, np.ndarray, np.nd
 
     State ``x = (i1, v, q, q'/ω)``; ``q'' + a1 q' + a0 q = a0 v``; ``y = C x``.
     """
-    b1, b0, a1, a0 = p.output_coefficients
+    _, _, a1, a0 = p.output_coefficients
     w = math.sqrt(a0)
     slopes, offsets = p.slopes, p.offsets
     n = slopes.size
@@ -307,7 +307,7 @@ def _segment_system(p: CircuitParameters) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 def _output_vector(p: CircuitParameters) -> np.ndarray:
-    b1, b0, a1, a0 = p.output_coefficients
+    b1, b0, _, a0 = p.output_coefficients
     w = math.sqrt(a0)
     return np.array([0.0, 0.0, b0 / a0, b1 * w / a0])
 
@@ -411,8 +411,12 @@ def dc_characteristic(
     if v_range is None:
         span = 2.0 * float(np.max(np.abs(bps)))
         v_range = (-span, span)
-    lo = check_scalar(v_range[0], "v_range")
-    hi = check_scalar(v_range[1], "v_range")
+    try:
+        lo, hi = v_range
+    except (TypeError, ValueError):
+        raise InputError("v_range", f"must be a pair (low, high), got {v_range!r}") from None
+    lo = check_scalar(lo, "v_range")
+    hi = check_scalar(hi, "v_range")
     if hi <= lo:
         raise InputError("v_range", f"must be increasing, got {v_range}")
     v = np.linspace(lo, hi, n_points)

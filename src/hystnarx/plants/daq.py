@@ -17,7 +17,7 @@ same numbers bit for bit. ``seed=None`` draws a seed once, at construction.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -61,7 +61,7 @@ def _quantise_scalar(x, lo, hi, lsb):  # pragma: no cover - compiled
     return min(lo + np.rint((c - lo) / lsb) * lsb, hi)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _wrap_step(inner_step: Any) -> Any:
     """Compiled DAQ step around ``inner_step`` (one compilation per inner plant type).
 

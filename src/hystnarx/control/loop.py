@@ -1,0 +1,264 @@
+"""Closed-loop simulation: plant + optional inverse compensator + PID (paper Fig. 5).
+
+The PID acts on the error between the reference and the measured output; its output ``v_k``
+is the output the loop wants at the next sample. With compensation, the inverse compensator
+turns ``v_k`` into the plant input ``u_k`` (so that PID and inverse form the controller of
+§III-C; the PID sees the "compensated system", nearly linear, eq. 17); without it, ``u_k = v_k``.
+At every sample ``k``::
+
+    y_meas,k = y_k + n_k                     (measurement noise, seeded)
+    v_k      = PID(r_k, y_meas,k)
+    u_k      = clip(inverse(v_k, y_meas,k))  (or clip(v_k) without compensation)
+    y_{k+1}  = plant(u_k)
+
+The batch loop (:func:`closed_loop`) is one compiled kernel driving the compiled forms of the
+plant, the PID and the compensator; :class:`LoopController` is the online controller
+(compensator + PID) for use at every sample of a real rig.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike
+
+from .._validation import as_signal, check_scalar, make_rng
+from ..errors import DivergenceError, InputError
+from ..plants.base import Plant
+from .pid import PID
+from .stepinfo import StepInfo, step_info, tracking_error
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..inverse import InverseCompensator
+
+
+@njit(cache=True)
+def _pass_through(params, state, v, y):  # pragma: no cover - compiled
+    return v
+
+
+_LOOP_KERNELS: dict[tuple[Any, Any, Any], Any] = {}
+
+
+def _loop_kernel_for(plant_step: Any, pid_step: Any, inv_step: Any) -> Any:
+    """The batch loop kernel with plant, PID and inverse steps bound at compile time.
+
+    Binding them (rather than passing them as arguments) lets numba inline the three steps;
+    one compilation per combination and process.
+    """
+    key = (plant_step, pid_step, inv_step)
+    if key in _LOOP_KERNELS:
+        return _LOOP_KERNELS[key]
+
+    @njit
+    def kernel(
+        plant_params, plant_state, y0, pid_params, pid_state, inv_params, inv_state,
+        reference, noise, u_min, u_max, limit, y, ym, u, v,
+    ):  # pragma: no cover - compiled
+        n = reference.shape[0]
+        y[0] = y0
+        for k in range(n):
+            ym[k] = y[k] + noise[k]
+            v[k] = pid_step(pid_params, pid_state, reference[k], ym[k])
+            uk = inv_step(inv_params, inv_state, v[k], ym[k])
+            if uk > u_max:
+                uk = u_max
+            elif uk < u_min:
+                uk = u_min
+            u[k] = uk
+            yn = plant_step(plant_params, plant_state, uk)
+            if k + 1 < n:
+                y[k + 1] = yn
+                if not (abs(yn) <= limit):
+                    return k + 1
+        return -1
+
+    _LOOP_KERNELS[key] = kernel
+    return kernel
+
+
+@dataclass
+class LoopResult:
+    """Signals of a closed-loop run (all arrays of length N).
+
+    Attributes
+    ----------
+    t : ndarray
+        Time in seconds (``k / fs``).
+    reference : ndarray
+        ``r_k``.
+    y : ndarray
+        Plant output ``y_k`` (noise free).
+    y_measured : ndarray
+        ``y_k`` plus measurement noise, what the controller saw.
+    u : ndarray
+        Plant input ``u_k`` (after compensation and limits).
+    v : ndarray
+        PID output ``v_k``.
+    compensated : bool
+        Whether an inverse compensator was in the loop.
+    """
+
+    t: np.ndarray
+    reference: np.ndarray
+    y: np.ndarray
+    y_measured: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    compensated: bool
+
+    def step_info(self, *, start: int = 0, stop: int | None = None, **kwargs: Any) -> StepInfo:
+        """:func:`~hystnarx.control.stepinfo.step_info` of the output over ``[start, stop)``.
+
+        The reference value in that window is used for the steady-state error.
+        """
+        sl = slice(start, stop)
+        t = self.t[sl] - self.t[start]
+        r = self.reference[sl]
+        return step_info(t, self.y[sl], reference=float(r[-1]), **kwargs)
+
+    def tracking(self, *, skip: int = 0):
+        """Tracking RMSE and nRMSE of ``y`` against the reference."""
+        return tracking_error(self.reference, self.y, skip=skip)
+
+
+def closed_loop(
+    plant: Plant,
+    reference: ArrayLike,
+    *,
+    pid: PID,
+    compensator: InverseCompensator | None = None,
+    noise_rms: float = 0.0,
+    seed: int | None = None,
+    u_min: float = -np.inf,
+    u_max: float = np.inf,
+    limit: float = 1e9,
+) -> LoopResult:
+    """Simulate the loop of Fig. 5 over a whole reference (one compiled kernel).
+
+    Parameters
+    ----------
+    plant : Plant
+        Any simulated plant (circuit, DAQ-wrapped circuit, a NARX model's ``as_plant()``).
+    reference : array_like, shape (N,)
+        Reference ``r_k`` in output units.
+    pid : PID
+        The controller; it is reset (bumpless, to zero output) before the run.
+    compensator : InverseCompensator, optional
+        Inverse compensation between PID and plant; reset to the plant's initial output.
+    noise_rms : float
+        RMS of Gaussian measurement noise added to the output the controller sees.
+    seed : int, optional
+        Seed of the measurement noise.
+    u_min, u_max : float
+        Actuator limits on the plant input.
+    limit : float
+        Output magnitude counted as divergence (raises :class:`DivergenceError`).
+    """
+    r = as_signal(reference, "reference", min_length=2)
+    noise_rms = check_scalar(noise_rms, "noise_rms", nonnegative=True)
+    if not u_min < u_max:
+        raise InputError("u_min", f"must be below u_max ({u_min} ≥ {u_max})")
+    n = r.shape[0]
+    noise = make_rng(seed).standard_normal(n) * noise_rms if noise_rms > 0 else np.zeros(n)
+    cp = plant.compiled()
+    pid.reset()
+    cpid = pid.compiled()
+    if compensator is not None:
+        compensator.reset(float(cp.y0))
+        ci = compensator.compiled()
+        inv_step, inv_params, inv_state = ci.step, ci.params, ci.state
+    else:
+        inv_step, inv_params, inv_state = _pass_through, np.zeros(1), np.zeros(1)
+    y, ym, u, v = (np.empty(n) for _ in range(4))
+    kernel = _loop_kernel_for(cp.step, cpid.step, inv_step)
+    bad = kernel(
+        cp.params, cp.state, float(cp.y0), cpid.params, cpid.state, inv_params, inv_state,
+        r, noise, float(u_min), float(u_max), float(limit), y, ym, u, v,
+    )
+    if bad >= 0:
+        raise DivergenceError(f"closed loop diverged at sample {bad}", sample=int(bad))
+    t = np.arange(n) / plant.fs
+    return LoopResult(t, r, y, ym, u, v, compensator is not None)
+
+
+_CONTROLLER_STEPS: dict[tuple[Any, Any], Any] = {}
+
+
+def _controller_step_for(pid_step: Any, inv_step: Any) -> Any:
+    """A compiled ``step(pid_params, pid_state, inv_params, inv_state, r, y, u_min, u_max)``.
+
+    The PID and inverse steps are bound at compile time (closure), so a call passes only
+    arrays and floats: numba's dispatch is then cheap. One compilation per pair per process.
+    """
+    key = (pid_step, inv_step)
+    if key not in _CONTROLLER_STEPS:
+
+        @njit
+        def step(pp, ps, ip, ist, r, y, u_min, u_max):  # pragma: no cover - compiled
+            v = pid_step(pp, ps, r, y)
+            u = inv_step(ip, ist, v, y)
+            if u > u_max:
+                return u_max
+            if u < u_min:
+                return u_min
+            return u
+
+        _CONTROLLER_STEPS[key] = step
+    return _CONTROLLER_STEPS[key]
+
+
+class LoopController:
+    """The online controller of Fig. 5: PID followed by the inverse compensator.
+
+    ``step(r_k, y_k)`` returns the plant input ``u_k``; PID and compensator run in one
+    compiled call so that a step costs about a microsecond.
+
+    Parameters
+    ----------
+    pid : PID
+    compensator : InverseCompensator, optional
+    u_min, u_max : float
+        Actuator limits.
+    """
+
+    def __init__(
+        self,
+        pid: PID,
+        compensator: InverseCompensator | None = None,
+        *,
+        u_min: float = -np.inf,
+        u_max: float = np.inf,
+    ) -> None:
+        if not u_min < u_max:
+            raise InputError("u_min", f"must be below u_max ({u_min} ≥ {u_max})")
+        self.pid = pid
+        self.compensator = compensator
+        self.u_min = float(u_min)
+        self.u_max = float(u_max)
+        self.reset()
+
+    def reset(self, y0: float = 0.0) -> None:
+        """Reset PID (bumpless, zero output) and compensator (history at ``y0``)."""
+        self.pid.reset()
+        self._pid = self.pid.compiled()
+        if self.compensator is not None:
+            self.compensator.reset(float(y0))
+            c = self.compensator.compiled()
+            inv_step, self._ip, self._is = c.step, c.params, c.state
+        else:
+            inv_step, self._ip, self._is = _pass_through, np.zeros(1), np.zeros(1)
+        self._step = _controller_step_for(self._pid.step, inv_step)
+        self._pp, self._ps = self._pid.params, self._pid.state
+
+    def step(self, r: float, y: float) -> float:
+        """Plant input for reference ``r_k`` and measured output ``y_k``."""
+        r = float(r)
+        y = float(y)
+        if not (math.isfinite(r) and math.isfinite(y)):
+            raise InputError("r" if not math.isfinite(r) else "y", "must be finite")
+        return self._step(self._pp, self._ps, self._ip, self._is, r, y, self.u_min, self.u_max)

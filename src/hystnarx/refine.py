@@ -1,0 +1,492 @@
+"""Output-error (simulation-error) refinement of an identified polynomial NARX model.
+
+FROLS and least squares (paper eq. 6–7) minimise the *one-step-ahead* (equation) error
+``Σ_k (y_k − ψ_kᵀθ)²``, in which every lagged output in the regressors ψ_k is the measured
+one. A model is then used in *free run* (simulation), where those lagged outputs are the
+model's own. The two criteria differ:
+
+* with output measurement noise the regressors are noisy, and equation-error least squares
+  is biased (errors-in-variables), the more so the lighter the damping and the higher the
+  sample rate relative to the dynamics;
+* even without noise the one-step error weights the prediction of the next sample, not the
+  accumulated error over many samples that a simulation incurs.
+
+:func:`refine_free_run` keeps the structure (the terms) of a model and re-optimises its
+coefficients to minimise the free-run error itself,
+
+    θ* = argmin_θ  Σ_r Σ_{k ∈ K_r} ( ŷ_k^{(r)}(θ) − y_k^{(r)} )²,
+
+where ŷ^{(r)}(θ) is the free-run simulation of record ``r`` (every output-derived signal —
+``y``, ``sign(dy)``, ``sign(y)`` — computed from the simulated output) and ``K_r`` the scored
+samples. The minimisation is a nonlinear least-squares problem solved by
+:func:`scipy.optimize.least_squares` (Levenberg–Marquardt by default), started from the
+given (least-squares) coefficients. This is the classical output-error / simulation-error
+criterion (Ljung, *System Identification*, §4.2 and §7.3; Piroddi & Spinelli 2003 for NARX).
+
+The Jacobian is exact and compiled: the sensitivities ``s_k = ∂ŷ_k/∂θ`` obey the recursion
+obtained by differentiating the model equation (eq. 3–4) along the simulation,
+
+    s_k = ψ_k + Σ_{l=1}^{L} (∂ŷ_k/∂ŷ_{k−l}) s_{k−l},
+
+with ``s_k = 0`` over the initial conditions. Sign signals are piecewise constant in the
+output, so their derivative is zero almost everywhere (the residual is discontinuous where a
+sign flips; in practice these flips are rare events and the Gauss–Newton steps are
+unaffected). Simulation and sensitivities run in one ``numba`` kernel, O(N·L·P) per
+evaluation for N samples, max lag L and P terms.
+
+Divergence guard: a trial parameter vector whose simulation leaves ``|ŷ| ≤ limit`` (default
+100 × the largest measured ``|y|``) gets, from the diverging sample on, the finite residual
+``limit`` instead of NaN or infinity, so the optimiser rejects the step and shrinks it. When
+the *starting* model already diverges, the coefficients are first fitted on the stretch of
+data before the divergence, then on longer and longer stretches (continuation) until the
+simulation of the whole data stays bounded.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike
+from scipy.optimize import least_squares as _scipy_least_squares
+
+from ._kernels import signal_matrix
+from ._validation import as_inputs, as_signal, check_choice, check_scalar
+from .errors import ConvergenceError, InputError
+from .model import PolynomialNARX
+
+__all__ = ["RefineInfo", "free_run_rms", "refine_free_run"]
+
+METHODS = ("lm", "trf", "dogbox")
+_MAX_PREFIX_ROUNDS = 30
+INITIAL = ("measured", "zeros")
+
+
+@dataclass(frozen=True)
+class RefineInfo:
+    """What :func:`refine_free_run` did.
+
+    Attributes
+    ----------
+    rms_initial, rms_final : float
+        RMS free-run error over the scored samples before and after refinement, in the
+        output's unit (e.g. m). ``rms_initial`` counts a diverging start with the penalty.
+    n_residuals : int
+        Number of scored samples (over all records).
+    nfev, njev : int
+        Residual and Jacobian evaluations.
+    diverged_trials : int
+        Trial parameter vectors whose simulation diverged (penalised, see module docstring).
+    initial_diverged : bool
+        Whether the starting model diverged on the data.
+    status : int
+        ``scipy.optimize.least_squares`` status code (> 0: converged by a tolerance,
+        0: ``max_nfev`` reached).
+    message : str
+        The optimiser's message.
+    time_s : float
+        Wall time of the refinement in s.
+    """
+
+    rms_initial: float
+    rms_final: float
+    n_residuals: int
+    nfev: int
+    njev: int
+    diverged_trials: int
+    initial_diverged: bool
+    status: int
+    message: str
+    time_s: float
+
+
+@njit(cache=True)
+def _sign(v):  # pragma: no cover - compiled
+    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+
+
+@njit(cache=True)
+def simulate_sensitivity_kernel(
+    S, start, term_start, f_sig, f_lag, f_pow, coef, sdy_row, sy_row, limit, J, want_jac
+):  # pragma: no cover - compiled
+    """Free-run samples ``start … N-1`` of ``S`` in place and, if asked, their sensitivities.
+
+    ``J`` (N, P) receives ``∂ŷ_k/∂θ_t``; rows before ``start`` must be zero. Output-derived
+    rows of ``S`` are row 0 (``y``, differentiable) and the sign rows ``sdy_row`` and
+    ``sy_row`` (derivative 0). Returns the first sample with ``not |ŷ| ≤ limit`` or -1.
+    """
+    n = S.shape[0]
+    nt = coef.shape[0]
+    max_lag = 0
+    for j in range(f_lag.shape[0]):
+        if f_sig[j] == 0 and f_lag[j] > max_lag:
+            max_lag = f_lag[j]
+    g = np.zeros(max_lag + 1)
+    for k in range(start, n):
+        acc = 0.0
+        for lag in range(max_lag + 1):
+            g[lag] = 0.0
+        for t in range(nt):
+            prod = 1.0
+            for j in range(term_start[t], term_start[t + 1]):
+                x = S[k - f_lag[j], f_sig[j]]
+                p = f_pow[j]
+                prod *= x if p == 1 else x**p
+            acc += coef[t] * prod
+            if want_jac:
+                J[k, t] = prod
+                for j in range(term_start[t], term_start[t + 1]):
+                    if f_sig[j] != 0:
+                        continue
+                    # ∂(term)/∂y[k-lag_j]: p·y^(p-1) times the other factors (no division)
+                    p = f_pow[j]
+                    x = S[k - f_lag[j], 0]
+                    d = coef[t] * (1.0 if p == 1 else p * x ** (p - 1))
+                    for i in range(term_start[t], term_start[t + 1]):
+                        if i != j:
+                            xi = S[k - f_lag[i], f_sig[i]]
+                            pi = f_pow[i]
+                            d *= xi if pi == 1 else xi**pi
+                    g[f_lag[j]] += d
+        S[k, 0] = acc
+        if not (abs(acc) <= limit):
+            return k
+        S[k, sdy_row] = _sign(acc - S[k - 1, 0])
+        S[k, sy_row] = _sign(acc)
+        if want_jac:
+            for lag in range(1, max_lag + 1):
+                gl = g[lag]
+                if gl != 0.0:
+                    for t in range(nt):
+                        J[k, t] += gl * J[k - lag, t]
+    return -1
+
+
+@dataclass
+class _Record:
+    x: np.ndarray  # (N, m)
+    y: np.ndarray  # (N,)
+    first: int  # first scored sample
+
+
+def _records(
+    model: PolynomialNARX,
+    x: ArrayLike | Sequence[ArrayLike],
+    y: ArrayLike | Sequence[ArrayLike],
+    skip: int,
+    segments: Sequence[tuple[int, int]] | None,
+) -> list[_Record]:
+    multi = isinstance(x, (list, tuple)) and len(x) > 0 and isinstance(x[0], np.ndarray)
+    if multi:
+        if not isinstance(y, (list, tuple)) or len(y) != len(x):
+            raise InputError("y", "must be a list of as many records as x")
+        if segments is not None:
+            raise InputError("segments", "only applies to a single record (x is a list)")
+        pairs = [(xi, yi, f"x[{i}]", f"y[{i}]") for i, (xi, yi) in enumerate(zip(x, y))]
+    else:
+        pairs = [(x, y, "x", "y")]
+    recs = []
+    start = model.start
+    for xi, yi, xn, yn in pairs:
+        ya = as_signal(yi, yn)
+        xa = as_inputs(xi, xn, n_samples=ya.shape[0])
+        if xa.shape[1] != model.n_inputs:
+            raise InputError(xn, f"has {xa.shape[1]} input column(s); the model has "
+                             f"{model.n_inputs}")
+        recs.append(_Record(xa, ya, 0))
+    if segments is not None:
+        whole = recs[0]
+        n = whole.y.shape[0]
+        if len(segments) == 0:
+            raise InputError("segments", "is empty")
+        recs = []
+        for i, seg in enumerate(segments):
+            try:
+                a, b = (int(v) for v in seg)
+            except (TypeError, ValueError):
+                raise InputError("segments", f"entry {i} must be a (start, stop) pair") from None
+            if not 0 <= a < b <= n:
+                raise InputError(
+                    "segments", f"entry {i} = ({a}, {b}) is not within 0 ≤ start < stop ≤ {n}"
+                )
+            recs.append(_Record(whole.x[a:b], whole.y[a:b], 0))
+    for i, r in enumerate(recs):
+        r.first = max(start, skip)
+        if r.y.shape[0] <= r.first:
+            raise InputError(
+                "skip" if skip >= start else "x",
+                f"record {i} has {r.y.shape[0]} samples, none scored after the first "
+                f"{r.first} (max lag {model.max_lag}, skip {skip})",
+            )
+    return recs
+
+
+class _Problem:
+    """Residuals and Jacobian of the free-run error, evaluated together and cached."""
+
+    def __init__(self, model, recs, initial, limit):
+        self.t = model._table
+        self.start = model.start
+        self.recs = recs
+        self.limit = limit
+        self.nt = model.n_terms
+        self.S0 = []
+        for r in recs:
+            y0 = np.zeros(r.y.shape[0])
+            if initial == "measured":
+                y0[: self.start] = r.y[: self.start]
+            self.S0.append(signal_matrix(y0, r.x))
+        self.n_res = sum(r.y.shape[0] - r.first for r in recs)
+        self._key = None
+        self._res = None
+        self._jac = None
+        self.diverged = 0
+        self.last_diverged = False
+        self.last_bad = [-1] * len(recs)
+
+    def evaluate(self, theta, want_jac):
+        key = theta.tobytes()
+        if key == self._key and (self._jac is not None or not want_jac):
+            return self._res, self._jac
+        t = self.t
+        res = np.empty(self.n_res)
+        jac = np.empty((self.n_res, self.nt)) if want_jac else None
+        o = 0
+        any_bad = False
+        self.last_bad = []
+        for r, S0 in zip(self.recs, self.S0):
+            S = S0.copy()
+            n = S.shape[0]
+            J = np.zeros((n, self.nt)) if want_jac else np.zeros((1, 1))
+            bad = simulate_sensitivity_kernel(
+                S, self.start, t.term_start, t.f_sig, t.f_lag, t.f_pow, theta,
+                t.rows[0], t.rows[1], self.limit, J, want_jac,
+            )
+            self.last_bad.append(int(bad))
+            m = n - r.first
+            yhat = S[:, 0]
+            if bad >= 0:
+                any_bad = True
+                yhat = yhat.copy()
+                yhat[bad:] = np.nan
+            e = yhat[r.first :] - r.y[r.first :]
+            if bad >= 0:
+                e = np.where(np.isfinite(e), e, self.limit)
+                if want_jac:
+                    J[bad:] = 0.0
+            res[o : o + m] = e
+            if want_jac:
+                jac[o : o + m] = J[r.first :]
+            o += m
+        if any_bad:
+            self.diverged += 1
+        self.last_diverged = any_bad
+        self._key, self._res, self._jac = key, res, jac
+        return res, jac
+
+    def fun(self, theta):
+        return self.evaluate(np.ascontiguousarray(theta, dtype=np.float64), False)[0]
+
+    def jac(self, theta):
+        return self.evaluate(np.ascontiguousarray(theta, dtype=np.float64), True)[1]
+
+
+def _rms(e: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(e * e)))
+
+
+def refine_free_run(
+    model: PolynomialNARX,
+    x: ArrayLike | Sequence[ArrayLike],
+    y: ArrayLike | Sequence[ArrayLike],
+    *,
+    skip: int = 0,
+    segments: Sequence[tuple[int, int]] | None = None,
+    initial: str = "measured",
+    max_nfev: int = 200,
+    method: str = "lm",
+    limit: float | None = None,
+    tol: float = 1e-10,
+) -> tuple[PolynomialNARX, RefineInfo]:
+    """Re-optimise a model's coefficients to minimise its free-run (simulation) error.
+
+    The structure (terms) is kept; the coefficients start from ``model.coefficients``
+    (typically the one-step least-squares estimate, eq. 7) and minimise
+    ``Σ (ŷ_k − y_k)²`` over the scored samples of every record, where ŷ is the free-run
+    simulation (see the module docstring for the criterion, the compiled sensitivity
+    Jacobian and the divergence guard).
+
+    When it helps: one-step least squares is biased for free-run use whenever the output
+    is measured with noise (the lagged outputs in the regressors are noisy) and when the
+    dynamics are slow relative to the sample rate or lightly damped (the one-step error
+    then hardly constrains the long-horizon behaviour). When the model structure is exact
+    and the data are noise-free, least squares is already optimal and refinement changes
+    little.
+
+    Parameters
+    ----------
+    model : PolynomialNARX
+        The model to refine. Noise terms (``e``), if any, are dropped (free run does not
+        use them).
+    x : array_like, shape (N,) or (N, m), or a list of such
+        Input record(s), in the model's input units.
+    y : array_like, shape (N,), or a list of such
+        Measured output record(s), one per input record, in the output unit (e.g. m).
+        Several records (e.g. experiments, or periods) are simulated separately, each with
+        its own initial conditions, and their errors are pooled. For a periodic excitation
+        with independent noise per period, passing the period average (and the input of
+        one or two periods with ``skip`` one period) lowers the noise in the target.
+    skip : int
+        Number of samples at the start of each record excluded from the criterion (a
+        warm-up transient); the first ``model.start`` samples (initial conditions) are
+        never scored. Default 0.
+    segments : sequence of (start, stop), optional
+        Split a single record into segments ``x[start:stop]``, each simulated from its
+        own initial conditions (multiple shooting without continuity constraints).
+    initial : {"measured", "zeros"}
+        Initial conditions of each record's simulation: its first ``model.start`` measured
+        output samples, or zeros (a record starting from rest).
+    max_nfev : int
+        Maximum number of residual evaluations of the optimiser.
+    method : {"lm", "trf", "dogbox"}
+        :func:`scipy.optimize.least_squares` method (``"lm"``: Levenberg–Marquardt).
+    limit : float, optional
+        Output magnitude beyond which a trial simulation counts as diverged; default
+        100 × the largest ``|y|`` of the data.
+    tol : float
+        ``ftol`` and ``xtol`` of the optimiser.
+
+    Returns
+    -------
+    model : PolynomialNARX
+        Same terms, refined coefficients; ``metadata["refinement"]`` records the criterion
+        and the RMS errors before and after.
+    info : RefineInfo
+        Diagnostics (RMS errors, evaluations, diverged trials, time).
+
+    Raises
+    ------
+    InputError
+        Bad arguments, records too short, or fewer scored samples than coefficients.
+    ConvergenceError
+        When even the refined model diverges on the data (the starting model was unstable
+        and the optimiser could not find a stable one).
+
+    Examples
+    --------
+    >>> from hystnarx.identification import identify
+    >>> m0 = identify(x, y_noisy, terms=["y[k-1]", "y[k-2]", "x1[k-1]"])  # doctest: +SKIP
+    >>> m1, info = refine_free_run(m0, x, y_noisy)                         # doctest: +SKIP
+    >>> info.rms_final <= info.rms_initial                                 # doctest: +SKIP
+    True
+    """
+    if not isinstance(model, PolynomialNARX):
+        raise InputError("model", f"must be a PolynomialNARX, got {type(model).__name__}")
+    skip = int(check_scalar(skip, "skip", integer=True, nonnegative=True))
+    max_nfev = int(check_scalar(max_nfev, "max_nfev", integer=True, low=1))
+    tol = check_scalar(tol, "tol", positive=True)
+    check_choice(method, "method", METHODS)
+    check_choice(initial, "initial", INITIAL)
+    base = model.process_model() if model.has_noise_terms else model
+    recs = _records(base, x, y, skip, segments)
+    scale = max(float(np.max(np.abs(r.y))) for r in recs)
+    if limit is None:
+        limit = 100.0 * scale if scale > 0 else 1e12
+    else:
+        limit = check_scalar(limit, "limit", positive=True)
+    prob = _Problem(base, recs, initial, limit)
+    if prob.n_res < base.n_terms:
+        raise InputError(
+            "y", f"{prob.n_res} scored samples cannot determine {base.n_terms} coefficients"
+        )
+    t0 = time.perf_counter()
+    theta0 = base.coefficients.copy()
+    r0 = prob.fun(theta0)
+    initial_diverged = prob.last_diverged
+    rms0 = _rms(r0)
+    opts = dict(method=method, x_scale="jac", ftol=tol, xtol=tol, max_nfev=max_nfev)
+    if method == "lm":
+        opts["gtol"] = 1e-12
+    theta_start = theta0
+    diverged_prefix = 0
+    if initial_diverged:
+        # Continuation: fit the stretch before the divergence, re-simulate the whole data,
+        # and repeat until the start no longer diverges (each round reaches further).
+        for _ in range(_MAX_PREFIX_ROUNDS):
+            stops = [
+                r.y.shape[0] if b < 0 else min(r.y.shape[0], max(2 * b, r.first + 4 * prob.nt))
+                for r, b in zip(recs, prob.last_bad)
+            ]
+            short = [_Record(r.x[:s], r.y[:s], r.first) for r, s in zip(recs, stops)]
+            sub = _Problem(base, short, initial, limit)
+            sol = _scipy_least_squares(sub.fun, theta_start, jac=sub.jac, **opts)
+            diverged_prefix += sub.diverged
+            theta_start = np.asarray(sol.x, dtype=np.float64)
+            prob.fun(theta_start)
+            if not prob.last_diverged:
+                break
+    sol = _scipy_least_squares(prob.fun, theta_start, jac=prob.jac, **opts)
+    theta = np.asarray(sol.x, dtype=np.float64)
+    r1 = prob.fun(theta)
+    if prob.last_diverged or not np.all(np.isfinite(theta)):
+        raise ConvergenceError(
+            "refine_free_run: the refined model still diverges on the data "
+            f"(starting model {'diverged' if initial_diverged else 'was stable'}); "
+            "check the structure or pass a shorter record"
+        )
+    rms1 = _rms(r1)
+    if rms1 > rms0 and not initial_diverged:  # never return something worse than the start
+        theta, rms1 = theta0, rms0
+    elapsed = time.perf_counter() - t0
+    meta = dict(base.metadata)
+    meta["refinement"] = {
+        "criterion": "free-run (simulation) error, least squares",
+        "rms_initial": rms0,
+        "rms_final": rms1,
+        "n_residuals": prob.n_res,
+        "n_records": len(recs),
+        "skip": skip,
+        "initial": initial,
+    }
+    refined = PolynomialNARX(base.terms, theta, n_inputs=base.n_inputs, metadata=meta)
+    info = RefineInfo(
+        rms_initial=rms0,
+        rms_final=rms1,
+        n_residuals=prob.n_res,
+        nfev=int(sol.nfev),
+        njev=int(sol.njev or 0),
+        diverged_trials=prob.diverged + diverged_prefix,
+        initial_diverged=bool(initial_diverged),
+        status=int(sol.status),
+        message=str(sol.message),
+        time_s=elapsed,
+    )
+    return refined, info
+
+
+def free_run_rms(
+    model: PolynomialNARX,
+    x: ArrayLike,
+    y: ArrayLike,
+    *,
+    skip: int = 0,
+    initial: str = "measured",
+) -> float:
+    """RMS free-run error of ``model`` on one record (same conventions as the refinement).
+
+    The simulation starts from the first ``model.start`` measured samples
+    (``initial="measured"``) or from zeros, and samples ``max(start, skip) …`` are scored.
+    Returns ``inf`` when the simulation diverges.
+    """
+    check_choice(initial, "initial", INITIAL)
+    base = model.process_model() if model.has_noise_terms else model
+    rec = _records(base, x, y, int(check_scalar(skip, "skip", integer=True, nonnegative=True)),
+                   None)[0]
+    yi = rec.y if initial == "measured" else np.zeros(base.start)
+    yhat = base.free_run(rec.x, yi, on_divergence="flag")
+    if base.last_divergence_ is not None:
+        return float("inf")
+    return _rms(yhat[rec.first :] - rec.y[rec.first :])

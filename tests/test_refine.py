@@ -1,0 +1,150 @@
+"""Tests of hystnarx.refine: output-error (free-run) refinement."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hystnarx.errors import ConvergenceError, InputError
+from hystnarx.identification import identify
+from hystnarx.model import PolynomialNARX, textbook_model
+from hystnarx.refine import _Problem, _records, free_run_rms, refine_free_run
+
+ARX_TERMS = ["y[k-1]", "y[k-2]", "x1[k-1]"]
+ARX_TRUE = np.array([1.5, -0.7, 0.5])
+
+
+def _arx_data(n: int, seed: int, noise: float):
+    rng = np.random.default_rng(seed)
+    x = rng.standard_normal(n)
+    true = PolynomialNARX(ARX_TERMS, ARX_TRUE)
+    y = true.free_run(x)
+    return x, y, y + noise * rng.standard_normal(n), true
+
+
+def test_sensitivity_jacobian_matches_finite_differences():
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal(2000)
+    m = PolynomialNARX(
+        ["y[k-1]", "y[k-2]", "x1[k-1]", "y[k-1]^2*sign(dy[k-1])", "y[k-1]*y[k-2]*x1[k-2]",
+         "sign(y[k-1])*y[k-2]", "1"],
+        [1.5, -0.7, 0.5, -0.05, 0.02, 0.01, 0.001],
+    )
+    y = m.free_run(x)
+    prob = _Problem(m, _records(m, x, y, 0, None), "measured", 1e6)
+    th = m.coefficients * 1.01
+    _, J = prob.evaluate(th, True)
+    Jfd = np.empty_like(J)
+    for j in range(th.size):
+        h = 1e-7 * max(1.0, abs(th[j]))
+        tp, tm = th.copy(), th.copy()
+        tp[j] += h
+        tm[j] -= h
+        Jfd[:, j] = (prob.fun(tp) - prob.fun(tm)) / (2 * h)
+    assert np.max(np.abs(J - Jfd)) < 1e-6 * np.max(np.abs(J))
+
+
+def test_output_noise_arx_refined_closer_to_truth_than_least_squares():
+    # White output noise = coloured equation error: one-step LS is biased, OE is not.
+    x, y, yn, true = _arx_data(4000, seed=1, noise=0.3 * 1.0)
+    m_ls = identify(x, yn, terms=ARX_TERMS, selection="none")
+    m_oe, info = refine_free_run(m_ls, x, yn)
+    err_ls = np.linalg.norm(m_ls.coefficients - ARX_TRUE)
+    err_oe = np.linalg.norm(m_oe.coefficients - ARX_TRUE)
+    assert err_oe < 0.3 * err_ls
+    assert info.rms_final < info.rms_initial
+    assert m_oe.terms == m_ls.terms
+    # free-run error on fresh noise-free data
+    xv, yv, _, _ = _arx_data(3000, seed=2, noise=0.0)
+    assert free_run_rms(m_oe, xv, yv) < 0.5 * free_run_rms(m_ls, xv, yv)
+    assert m_oe.metadata["refinement"]["rms_final"] == pytest.approx(info.rms_final)
+
+
+def test_textbook_hysteretic_model_with_output_noise():
+    rng = np.random.default_rng(5)
+    n = 3000
+    x = np.cumsum(rng.standard_normal(n)) * 0.3
+    x -= np.linspace(x[0], x[-1], n)
+    true = textbook_model()
+    y = true.free_run(x)
+    yn = y + 0.3 * rng.standard_normal(n)
+    m_ls = identify(x, yn, terms=[str(t) for t in true.terms], selection="none")
+    m_oe, info = refine_free_run(m_ls, x, yn)
+    assert np.linalg.norm(m_oe.coefficients - true.coefficients) < 0.5 * np.linalg.norm(
+        m_ls.coefficients - true.coefficients
+    )
+    # free-run error against the noise-free output
+    assert free_run_rms(m_oe, x, y) < free_run_rms(m_ls, x, y)
+
+
+def test_several_records_and_segments_agree_with_single_record_when_split():
+    x, _, yn, _ = _arx_data(4000, seed=7, noise=0.2)
+    m0 = identify(x, yn, terms=ARX_TERMS, selection="none")
+    a, ia = refine_free_run(m0, [x[:2000], x[2000:]], [yn[:2000], yn[2000:]])
+    b, ib = refine_free_run(m0, x, yn, segments=[(0, 2000), (2000, 4000)])
+    np.testing.assert_allclose(a.coefficients, b.coefficients, rtol=1e-10)
+    assert ia.n_residuals == ib.n_residuals == 2 * (2000 - 2)
+    # skip removes the first samples of each record from the criterion
+    _, ic = refine_free_run(m0, x, yn, segments=[(0, 2000), (2000, 4000)], skip=100)
+    assert ic.n_residuals == 2 * 1900
+
+
+def test_divergence_guard_gives_finite_penalised_residuals():
+    x, y, _, _ = _arx_data(500, seed=0, noise=0.0)
+    m = PolynomialNARX(ARX_TERMS, ARX_TRUE)
+    prob = _Problem(m, _records(m, x, y, 0, None), "measured", 50.0)
+    r, J = prob.evaluate(np.array([1.2, 0.3, 0.5]), True)  # unstable: pole > 1
+    assert np.all(np.isfinite(r)) and np.all(np.isfinite(J))
+    assert prob.last_diverged and r[-1] == 50.0
+
+
+def test_refinement_recovers_from_an_unstable_start():
+    rng = np.random.default_rng(11)
+    x = rng.standard_normal(1500)
+    true = PolynomialNARX(["y[k-1]", "x1[k-1]"], [0.8, 0.5])
+    y = true.free_run(x) + 0.05 * rng.standard_normal(1500)
+    start = PolynomialNARX(["y[k-1]", "x1[k-1]"], [1.02, 0.5])
+    refined, info = refine_free_run(start, x, y)
+    assert info.initial_diverged
+    assert info.diverged_trials >= 1
+    assert refined.coefficients[0] == pytest.approx(0.8, abs=0.02)
+
+
+def test_unstable_start_without_budget_raises_convergence_error():
+    rng = np.random.default_rng(11)
+    x = rng.standard_normal(1500)
+    y = PolynomialNARX(["y[k-1]", "x1[k-1]"], [0.8, 0.5]).free_run(x)
+    start = PolynomialNARX(["y[k-1]", "x1[k-1]"], [1.5, 0.5])
+    with pytest.raises(ConvergenceError):
+        refine_free_run(start, x, y, max_nfev=1)
+
+
+def test_bad_input():
+    x, y, _, _ = _arx_data(300, seed=0, noise=0.0)
+    m = PolynomialNARX(ARX_TERMS, ARX_TRUE)
+    with pytest.raises(InputError, match="model"):
+        refine_free_run("y[k-1]", x, y)
+    with pytest.raises(InputError, match="skip"):
+        refine_free_run(m, x, y, skip=-1)
+    with pytest.raises(InputError, match="skip"):
+        refine_free_run(m, x, y, skip=300)
+    with pytest.raises(InputError, match="method"):
+        refine_free_run(m, x, y, method="newton")
+    with pytest.raises(InputError, match="initial"):
+        refine_free_run(m, x, y, initial="rest")
+    with pytest.raises(InputError, match="segments"):
+        refine_free_run(m, x, y, segments=[(0, 400)])
+    with pytest.raises(InputError, match="segments"):
+        refine_free_run(m, x, y, segments=[])
+    with pytest.raises(InputError, match="samples"):
+        refine_free_run(m, x, y[:-1])
+    with pytest.raises(InputError, match="y"):
+        refine_free_run(m, [x, x], [y])
+    with pytest.raises(InputError, match="y"):
+        refine_free_run(m, x, np.where(np.arange(300) == 7, np.nan, y))
+    with pytest.raises(InputError, match="x"):
+        refine_free_run(m, np.c_[x, x], y)
+    with pytest.raises(InputError, match="max_nfev"):
+        refine_free_run(m, x, y, max_nfev=0)
+    with pytest.raises(InputError, match="cannot determine"):
+        refine_free_run(m, x[:4], y[:4])
