@@ -110,8 +110,13 @@ def accuracy() -> list[dict]:
         "sine 0.5": 0.5 * np.sin(2 * np.pi * k / 400),
         "staircase": np.repeat([0.0, 0.4, 0.2, 0.6, 0.1, -0.3, 0.0, 0.5], n // 8),
         "fig10a/8": (2 + 2 * np.sin(4 * np.pi * t)) / 8,
-        "fig10b/10": (4 * np.sin(np.pi * t) + 1.2 * np.sin(4 * np.pi * t)
-                      + 1.5 * np.sin(8 * np.pi * t) + 0.8 * np.sin(6 * np.pi * t)) / 10,
+        "fig10b/10": (
+            4 * np.sin(np.pi * t)
+            + 1.2 * np.sin(4 * np.pi * t)
+            + 1.5 * np.sin(8 * np.pi * t)
+            + 0.8 * np.sin(6 * np.pi * t)
+        )
+        / 10,
     }
     rows = []
     for mname, model in [("eq13", paper_model()), ("eq13-ccw", _ccw())]:
@@ -121,14 +126,18 @@ def accuracy() -> list[dict]:
                 u = comp.compensate(r)
                 e_ref = model.as_plant(y_initial=[r[0]]).simulate(u) - r
                 e_meas = _measured(model, r, sign_mode=mode)
-                rows.append({
-                    "model": mname, "reference": rname, "sign_mode": mode,
-                    "max_ref": float(np.abs(e_ref).max()),
-                    "rms_ref": float(np.sqrt(np.mean(e_ref**2))),
-                    "max_meas": float(np.abs(e_meas).max()),
-                    "rms_meas": float(np.sqrt(np.mean(e_meas**2))),
-                    "flagged_ref": int(np.count_nonzero(comp.flags_)),
-                })
+                rows.append(
+                    {
+                        "model": mname,
+                        "reference": rname,
+                        "sign_mode": mode,
+                        "max_ref": float(np.abs(e_ref).max()),
+                        "rms_ref": float(np.sqrt(np.mean(e_ref**2))),
+                        "max_meas": float(np.abs(e_meas).max()),
+                        "rms_meas": float(np.sqrt(np.mean(e_meas**2))),
+                        "flagged_ref": int(np.count_nonzero(comp.flags_)),
+                    }
+                )
     return rows
 
 
@@ -143,12 +152,16 @@ def main() -> None:
         if args.json:
             print(json.dumps(rows))
             return
-        print(f"{'model':9s} {'reference':11s} {'mode':10s} {'max(ref)':>9s} {'rms(ref)':>9s} "
-              f"{'max(meas)':>9s} {'rms(meas)':>9s} {'flagged':>7s}")
+        print(
+            f"{'model':9s} {'reference':11s} {'mode':10s} {'max(ref)':>9s} {'rms(ref)':>9s} "
+            f"{'max(meas)':>9s} {'rms(meas)':>9s} {'flagged':>7s}"
+        )
         for r in rows:
-            print(f"{r['model']:9s} {r['reference']:11s} {r['sign_mode']:10s} "
-                  f"{r['max_ref']:9.2e} {r['rms_ref']:9.2e} {r['max_meas']:9.2e} "
-                  f"{r['rms_meas']:9.2e} {r['flagged_ref']:7d}")
+            print(
+                f"{r['model']:9s} {r['reference']:11s} {r['sign_mode']:10s} "
+                f"{r['max_ref']:9.2e} {r['rms_ref']:9.2e} {r['max_meas']:9.2e} "
+                f"{r['rms_meas']:9.2e} {r['flagged_ref']:7d}"
+            )
         return
     res = speed(n_batch=max(args.samples, 100_000))
     if args.json:
@@ -156,11 +169,15 @@ def main() -> None:
         return
     print(f"model: {res['model']}")
     print(f"first call (compile / cache load): {res['first_call_s']:.2f} s")
-    print(f"Python step() median latency: {res['step_latency_us']:.2f} µs "
-          f"(target ≤ {res['step_target_us']:.0f} µs, ratio {res['step_latency_us'] / 10:.2f})")
+    print(
+        f"Python step() median latency: {res['step_latency_us']:.2f} µs "
+        f"(target ≤ {res['step_target_us']:.0f} µs, ratio {res['step_latency_us'] / 10:.2f})"
+    )
     print(f"compiled step from a numba loop: {res['compiled_step_us'] * 1e3:.0f} ns/sample")
-    print(f"batch compensate(): {res['batch_samples_per_s']:.3g} samples/s "
-          f"on {res['batch_samples']} samples")
+    print(
+        f"batch compensate(): {res['batch_samples_per_s']:.3g} samples/s "
+        f"on {res['batch_samples']} samples"
+    )
 
 
 if __name__ == "__main__":

@@ -120,17 +120,20 @@ def test_round_trip_csv_subprocess(files: Path, tmp_path: Path) -> None:
     assert rec.names == ["yref", "u", "flags"] and rec.n_samples == 800
     u = rec.column("u")
     assert np.all(np.isfinite(u)) and u.min() >= -10 and u.max() <= 10
-    assert sum(res["flags"][k] for k in ("ok", "inconsistent", "clipped", "guarded")) >= 800
+    from hystnarx.inverse import InverseCompensator
+
+    expected = InverseCompensator(saved, u_min=-10, u_max=10).compensate(rec.column("yref"))
+    np.testing.assert_array_equal(u, expected)  # the CSV holds the library's numbers exactly
+    assert res["flags"]["ok"] == int(np.count_nonzero(rec.column("flags") == 0))
 
 
-def test_round_trip_mat_in_process(files: Path, tmp_path: Path, capsys) -> None:
+def test_round_trip_mat(files: Path, tmp_path: Path, capsys) -> None:
     model_file = tmp_path / "m.json"
-    argv = ["identify", str(files / "train.mat"), "--input", "force", "--output", "resp",
-            "--clusters", CLUSTERS, "-o", str(model_file)]
-    assert main(argv) == 0
-    out = capsys.readouterr()
-    assert "0.2721*x1[k-1]" in out.out and "nRMSE" in out.out
-    assert "identifying from 3000 samples" in out.err  # progress on stderr
+    proc = run_cli("identify", files / "train.mat", "--input", "force", "--output", "resp",
+                   "--clusters", CLUSTERS, "-o", model_file, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "0.2721*x1[k-1]" in proc.stdout and "nRMSE" in proc.stdout
+    assert "identifying from 3000 samples" in proc.stderr  # progress on stderr
     model = PolynomialNARX.load(model_file)
     assert_eq13(model.to_dict())
     assert model.metadata["fs"] == FS  # the MAT file's scalar fs
@@ -153,6 +156,21 @@ def test_identify_frols_grid_finds_eq13_terms(files: Path, capsys) -> None:
     terms = {row["term"] for row in res["model"]["terms"]}
     assert {str(t) for t in paper_model().terms} <= terms
     assert res["train_nrmse"] < 1e-6
+
+
+def test_time_column_and_npz(tmp_path: Path, capsys) -> None:
+    x, y = eq13_record(1000, 6)
+    np.savez(tmp_path / "meas.npz", t=np.arange(1000) / 400.0, x=x, y=y)
+    model_file = tmp_path / "m.json"
+    assert main(["identify", str(tmp_path / "meas.npz"), "--input", "x", "--output", "y",
+                 "--time-column", "t", "--clusters", CLUSTERS, "-o", str(model_file),
+                 "-q"]) == 0
+    assert PolynomialNARX.load(model_file).metadata["fs"] == pytest.approx(400.0)
+    capsys.readouterr()
+    # a time column that contradicts --fs is refused
+    assert main(["identify", str(tmp_path / "meas.npz"), "--input", "x", "--output", "y",
+                 "--time-column", "t", "--fs", "800", "-q"]) == 2
+    assert "inconsistent sample rates" in capsys.readouterr().err
 
 
 def test_tf_identify_and_tune(tmp_path: Path, capsys) -> None:
@@ -192,14 +210,62 @@ def test_plants_and_help(capsys) -> None:
         assert "example:\n  hystnarx " + name.split()[0] in text, name
 
 
-@pytest.mark.parametrize("command, module", [("loop", "hystnarx.control.loop"),
-                                             ("reproduce", "hystnarx.experiments")])
-def test_lazy_commands_report_missing_module(command, module, capsys) -> None:
-    if importlib.util.find_spec(module) is not None:
-        pytest.skip(f"{module} exists; the lead wires '{command}'")
-    assert main([command]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and module in err and "Traceback" not in err
+def test_loop_on_builtin_plant(tmp_path: Path, capsys) -> None:
+    if importlib.util.find_spec("hystnarx.control.loop") is None:
+        pytest.skip("hystnarx.control.loop is not there yet")
+    out = tmp_path / "loop.csv"
+    assert main(["loop", "--plant", "model:textbook", "--model", str(_textbook(tmp_path)),
+                 "--reference", "step:1.5", "--duration", "0.5", "-o", str(out), "--json",
+                 "-q"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["compensated"] is True and res["n_samples"] == 400
+    assert res["gains"] == {"kp": 3.27, "ki": 0.35, "kd": 7.69, "tf": 1.0,
+                            "time_unit": "samples"}
+    rec = load_record(out)
+    assert rec.names == ["time", "reference", "y", "y_measured", "u", "v"] and rec.fs == FS
+    assert np.all(np.isfinite(rec.column("y")))
+    np.testing.assert_allclose(rec.column("reference"), 1.5)
+    gains = tmp_path / "gains.json"
+    gains.write_text('{"gains": {"kp": 1.0}}')
+    assert main(["loop", "--gains", str(gains), "-q"]) == 2
+    assert "not a gains file" in capsys.readouterr().err
+
+
+def _textbook(d: Path) -> Path:
+    from hystnarx.model import textbook_model
+
+    textbook_model().save(d / "textbook.json")
+    return d / "textbook.json"
+
+
+def test_reproduce_wiring(monkeypatch, tmp_path: Path, capsys) -> None:
+    experiments = pytest.importorskip("hystnarx.experiments")
+    seen = {}
+
+    def fake_reproduce(out_dir, *, config, progress):
+        seen.update(out_dir=out_dir, config=config, progress=progress)
+        return {"narx_validation_nrmse": {"paper clusters": 0.12}}
+
+    monkeypatch.setattr(experiments, "reproduce", fake_reproduce)
+    monkeypatch.setattr(experiments, "summary_table", lambda m: "TABLE")
+    out = str(tmp_path / "rep")
+    assert main(["reproduce", "--out", out, "--preset", "table1", "--seed", "3", "--quick",
+                 "-q", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["metrics"] == {"narx_validation_nrmse": {"paper clusters": 0.12}}
+    assert seen["out_dir"] == out and seen["progress"] is False
+    assert seen["config"] == experiments.ReproduceConfig.quick(preset="table1", seed=3)
+    assert main(["reproduce", "--seed", "-1"]) == 2
+
+
+def test_lazy_import_reports_a_missing_module(tmp_path: Path, monkeypatch) -> None:
+    with pytest.raises(cli.CLIError, match=r"needs the module hystnarx\.not_there_yet"):
+        cli._require("hystnarx.not_there_yet", "later")
+    # a module that exists but whose own import is broken is a bug, not a missing feature
+    (tmp_path / "broken_mod_for_cli_test.py").write_text("import no_such_dependency_xyz\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(ModuleNotFoundError, match="no_such_dependency_xyz"):
+        cli._require("broken_mod_for_cli_test", "later")
 
 
 # ========================================================================== bad inputs

@@ -75,10 +75,15 @@ def test_eq16_law_is_derived_from_eq13():
 def test_eq16_structure_strict():
     law = derive_inverse(paper_model())
     got = sorted((round(c, 6), str(t), ps) for c, t, ps, _ in law.coefficient_terms(0))
-    want = sorted([
-        (0.379, "y[k]", 0), (0.2166, "1", 1), (0.4874, "sign(dy[k])", 0),
-        (-0.0574, "y[k]*sign(dy[k])", 0), (-0.2749, "y[k]*sign(dy[k])", 1),
-    ])
+    want = sorted(
+        [
+            (0.379, "y[k]", 0),
+            (0.2166, "1", 1),
+            (0.4874, "sign(dy[k])", 0),
+            (-0.0574, "y[k]*sign(dy[k])", 0),
+            (-0.2749, "y[k]*sign(dy[k])", 1),
+        ]
+    )
     assert got == want
 
 
@@ -159,8 +164,13 @@ def test_ccw_model_tracks_references_exactly(name):
         "sine": 0.5 * np.sin(2 * np.pi * k / 400),
         "staircase": np.repeat([0.0, 0.4, 0.2, 0.6, 0.1, -0.3, 0.0, 0.5], n // 8),
         "fig10a": (2 + 2 * np.sin(4 * np.pi * t)) / 8,
-        "fig10b": (4 * np.sin(np.pi * t) + 1.2 * np.sin(4 * np.pi * t)
-                   + 1.5 * np.sin(8 * np.pi * t) + 0.8 * np.sin(6 * np.pi * t)) / 10,
+        "fig10b": (
+            4 * np.sin(np.pi * t)
+            + 1.2 * np.sin(4 * np.pi * t)
+            + 1.5 * np.sin(8 * np.pi * t)
+            + 0.8 * np.sin(6 * np.pi * t)
+        )
+        / 10,
     }
     r = refs[name]
     model = ccw_model()
@@ -246,8 +256,9 @@ def test_batch_equals_step_bit_for_bit(mode, source):
     rng = np.random.default_rng(3)
     r = np.cumsum(rng.normal(scale=0.05, size=300))
     y = r + rng.normal(scale=0.01, size=300)
-    comp = InverseCompensator(paper_model(), sign_mode=mode, output_source=source,
-                              u_min=-4, u_max=4, rate_limit=1.0)
+    comp = InverseCompensator(
+        paper_model(), sign_mode=mode, output_source=source, u_min=-4, u_max=4, rate_limit=1.0
+    )
     u_batch = comp.compensate(r, y=y if source == "measured" else None)
     flags = comp.flags_.copy()
     comp.reset(r[0])
@@ -349,8 +360,9 @@ def _measured_with_flags(model, r, **kw):
     [
         paper_model(),
         PolynomialNARX(["y[k-1]", "x1[k-1]", "sign(x1[k-1])"], [0.5, 0.3, 0.2]),
-        PolynomialNARX(["y[k-1]", "x1[k-1]", "sign(x1[k-1])*sign(dx1[k-1])", "x1[k-2]"],
-                       [0.5, 0.3, -0.1, 0.05]),
+        PolynomialNARX(
+            ["y[k-1]", "x1[k-1]", "sign(x1[k-1])*sign(dx1[k-1])", "x1[k-2]"], [0.5, 0.3, -0.1, 0.05]
+        ),
     ],
     ids=["eq13", "sign_x", "sign_x_times_sign_dx"],
 )
@@ -377,4 +389,50 @@ def test_sign_of_input_previous_mode_uses_last_sign():
     assert u == pytest.approx(1.0)
     u = comp.step(-0.6)  # still q = +1 assumed: u = (-0.6 - 0.25 - 0.2) / 0.3 < 0
     assert u == pytest.approx(-3.5)
+    assert comp.last_flag_ & InverseFlag.INCONSISTENT
+
+
+def test_lead_two_alignment():
+    """x1 enters at lag 2: u[k] aims at reference[k+2]; the law reads y_ref,k+1 too."""
+    m = PolynomialNARX(["y[k-2]", "x1[k-2]", "x1[k-3]*y[k-1]"], [0.5, 0.3, 0.1])
+    law = derive_inverse(m)
+    assert law.lead == 2
+    assert law.equation() == (
+        "x1[k] = (yref[k+2] - 0.5000*yref[k] - 0.1000*yref[k+1]*x1[k-1]) / 0.3000"
+    )
+    k = np.arange(400)
+    r = np.where(k < 2, 0.0, np.sin(2 * np.pi * k / 80))
+    comp = InverseCompensator(m)
+    u = comp.compensate(r)
+    y = m.as_plant(y_initial=[0.0, 0.0, 0.0]).simulate(u)
+    np.testing.assert_allclose(y, r, atol=1e-12)
+    with pytest.raises(InputError, match="needs at least 3 samples"):
+        comp.compensate([0.0, 0.1])
+
+
+def test_lead_zero_direct_feedthrough():
+    m = PolynomialNARX(["y[k-1]", "x1[k]", "sign(dx1[k])"], [0.5, 0.3, -0.1])
+    law = derive_inverse(m)
+    assert law.lead == 0
+    assert law.equation().startswith("x1[k] = (yref[k] - 0.5000*yref[k-1] + 0.1000*s[k])")
+    r = np.sin(np.linspace(0.0, 9.0, 300))
+    comp = InverseCompensator(m)
+    u = comp.compensate(r)
+    y = m.free_run(u, y_initial=[r[0]])
+    np.testing.assert_allclose(y[1:], r[1:], atol=1e-12)
+
+
+def test_consistent_but_saturated_sample_is_clipped_not_inconsistent():
+    m = PolynomialNARX(["y[k-1]", "x1[k-1]", "sign(dx1[k-1])"], [0.8, 0.2, -0.4])
+    comp = InverseCompensator(m, u_max=5.0)
+    comp.reset(0.0)
+    comp.step(0.0)
+    u = comp.step(1.0)  # needs x = (1 + 0.4) / 0.2 = 7 on the loading branch
+    assert u == 5.0  # clipped loading branch: y = 0.6 beats a tiny decrease (y = 0.4)
+    assert comp.last_flag_ == InverseFlag.CLIPPED
+    comp = InverseCompensator(m, u_max=3.0)
+    comp.reset(0.0)
+    comp.step(0.0)
+    u = comp.step(1.0)  # at 3 the loading branch gives y = 0.2: the unloading side wins
+    assert -1e-9 < u < 0.0
     assert comp.last_flag_ & InverseFlag.INCONSISTENT

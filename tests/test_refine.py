@@ -26,8 +26,15 @@ def test_sensitivity_jacobian_matches_finite_differences():
     rng = np.random.default_rng(3)
     x = rng.standard_normal(2000)
     m = PolynomialNARX(
-        ["y[k-1]", "y[k-2]", "x1[k-1]", "y[k-1]^2*sign(dy[k-1])", "y[k-1]*y[k-2]*x1[k-2]",
-         "sign(y[k-1])*y[k-2]", "1"],
+        [
+            "y[k-1]",
+            "y[k-2]",
+            "x1[k-1]",
+            "y[k-1]^2*sign(dy[k-1])",
+            "y[k-1]*y[k-2]*x1[k-2]",
+            "sign(y[k-1])*y[k-2]",
+            "1",
+        ],
         [1.5, -0.7, 0.5, -0.05, 0.02, 0.01, 0.001],
     )
     y = m.free_run(x)
@@ -46,7 +53,7 @@ def test_sensitivity_jacobian_matches_finite_differences():
 
 def test_output_noise_arx_refined_closer_to_truth_than_least_squares():
     # White output noise = coloured equation error: one-step LS is biased, OE is not.
-    x, y, yn, true = _arx_data(4000, seed=1, noise=0.3 * 1.0)
+    x, _, yn, _ = _arx_data(4000, seed=1, noise=0.3)
     m_ls = identify(x, yn, terms=ARX_TERMS, selection="none")
     m_oe, info = refine_free_run(m_ls, x, yn)
     err_ls = np.linalg.norm(m_ls.coefficients - ARX_TRUE)
@@ -69,7 +76,7 @@ def test_textbook_hysteretic_model_with_output_noise():
     y = true.free_run(x)
     yn = y + 0.3 * rng.standard_normal(n)
     m_ls = identify(x, yn, terms=[str(t) for t in true.terms], selection="none")
-    m_oe, info = refine_free_run(m_ls, x, yn)
+    m_oe, _ = refine_free_run(m_ls, x, yn)
     assert np.linalg.norm(m_oe.coefficients - true.coefficients) < 0.5 * np.linalg.norm(
         m_ls.coefficients - true.coefficients
     )

@@ -36,6 +36,7 @@ import importlib
 import json
 import math
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -996,6 +997,8 @@ def _run_plants(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
 # ------------------------------------------------------------- loop and reproduce (lazy)
 
 
+#: Default sample rate of ``loop`` (the paper's 800 Hz).
+FS_DEFAULT = 800.0
 _LOOP_PLANTS = ("circuit:paper-dynamics", "circuit:table1", "model:eq13", "model:textbook")
 #: Table 2's software-tuned gains (read in sample time, READING §4).
 _TABLE2_GAINS = (3.27, 0.35, 7.69)
@@ -1035,9 +1038,6 @@ def _configure_loop(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", metavar="FIG.png", help="plot reference, output and input")
 
 
-FS_DEFAULT = 800.0
-
-
 def _loop_reference(args: argparse.Namespace, fs: float) -> tuple[Any, str]:
     import numpy as np
 
@@ -1064,8 +1064,8 @@ def _loop_reference(args: argparse.Namespace, fs: float) -> tuple[Any, str]:
     return np.asarray(record.columns[record.names[0]]), "file"
 
 
-def _loop_gains(args: argparse.Namespace, fs: float) -> tuple[float, float, float, float, float]:
-    """(kp, ki, kd, tf, dt) with ``dt`` in the gains' time unit (1 for sample time)."""
+def _loop_gains(args: argparse.Namespace, fs: float) -> tuple[float, float, float, float, str]:
+    """(kp, ki, kd, tf, time unit) of the PID, from a gains file or the options."""
     unit, tf = args.gains_unit, args.tf
     if args.gains is not None:
         if any(v is not None for v in (args.kp, args.ki, args.kd)):
@@ -1088,7 +1088,7 @@ def _loop_gains(args: argparse.Namespace, fs: float) -> tuple[float, float, floa
         raise ModelFileError(f"{args.gains}: unknown time unit {unit!r}")
     if tf is None or (tf == 0.0 and kd > 0):
         tf = 1.0 if unit == "samples" else 1.0 / fs  # one sample: a realisable derivative
-    return kp, ki, kd, tf, (1.0 if unit == "samples" else 1.0 / fs)
+    return kp, ki, kd, tf, unit
 
 
 def _loop_plant(name: str, fs: float, daq: bool) -> Any:
@@ -1127,8 +1127,8 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     if not (math.isfinite(fs) and fs > 0):
         raise InputError("--sample-rate", f"must be a positive number of Hz, got {fs:g}")
     reference, kind = _loop_reference(args, fs)
-    kp, ki, kd, tf, dt = _loop_gains(args, fs)
-    pid = PID(kp, ki, kd, dt=dt, tf=tf)
+    kp, ki, kd, tf, unit = _loop_gains(args, fs)
+    pid = PID(kp, ki, kd, dt=1.0 if unit == "samples" else 1.0 / fs, tf=tf)
     compensator = None
     if args.no_compensation:
         if args.model is not None:
@@ -1149,14 +1149,13 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     track = res.tracking()
     result: dict[str, Any] = {
         "command": "loop", "plant": args.plant, "compensated": res.compensated,
-        "gains": {"kp": kp, "ki": ki, "kd": kd, "tf": tf, "time_unit": args.gains_unit
-                  if args.gains is None else ("samples" if dt == 1.0 else "s")},
+        "gains": {"kp": kp, "ki": ki, "kd": kd, "tf": tf, "time_unit": unit},
         "n_samples": int(reference.size), "fs": fs, "tracking_rmse": track.rmse,
         "tracking_nrmse": track.nrmse, "max_abs_error": track.max_abs, "step_info": None,
     }
     ui.say(f"closed loop on {args.plant} ({'with' if res.compensated else 'without'} inverse "
            f"compensation), PID Kp = {kp:g}, Ki = {ki:g}, Kd = {kd:g}, Tf = {tf:g} "
-           f"(time in {result['gains']['time_unit']})")
+           f"(time in {unit})")
     ui.say(f"tracking RMSE {_fmt(track.rmse)}, nRMSE {_fmt(track.nrmse)}, max |error| "
            f"{_fmt(track.max_abs)}")
     if kind == "step":
@@ -1191,28 +1190,31 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
 
 
 def _configure_reproduce(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", default="reproduction", metavar="DIR",
-                   help="folder for the figures and the report (reproduction)")
+    p.add_argument("--out", default="report", metavar="DIR",
+                   help="folder for report.html, metrics.json, figures and models (report)")
     p.add_argument("--preset", choices=("paper-dynamics", "table1"), default="paper-dynamics",
                    help="circuit preset (paper-dynamics)")
     p.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    p.add_argument("--quick", action="store_true",
+                   help="short records (a few seconds per stage): a fast smoke run")
 
 
 @_command(
     "reproduce",
-    help="run the paper's whole pipeline on the simulated circuit",
+    help="run the paper's whole pipeline on the simulated circuit and write a report",
     example="hystnarx reproduce --out results --preset paper-dynamics --seed 1",
     configure=_configure_reproduce,
 )
 def _run_reproduce(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     experiments = _require("hystnarx.experiments", "reproduce")
-    out = Path(args.out)
-    if not out.parent.is_dir():
-        raise InputError("--out", f"folder {str(out.parent)!r} does not exist")
-    ui.status(f"reproducing the paper (preset {args.preset}, seed {args.seed}) into {out}")
-    summary = experiments.reproduce(out=out, preset=args.preset, seed=args.seed)
-    ui.say(f"results written to {out}")
-    return {"command": "reproduce", "out": str(out), "summary": summary}
+    if args.seed < 0:
+        raise InputError("--seed", f"must be a non-negative integer, got {args.seed}")
+    make = experiments.ReproduceConfig.quick if args.quick else experiments.ReproduceConfig
+    config = make(preset=args.preset, seed=args.seed)
+    metrics = experiments.reproduce(args.out, config=config, progress=not args.quiet)
+    ui.say(experiments.summary_table(metrics))
+    ui.say(f"report, metrics.json, figures and models written to {args.out}")
+    return {"command": "reproduce", "out": args.out, "metrics": metrics}
 
 
 # ============================================================================ the parser
@@ -1267,8 +1269,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: error: a command is required (see '{PROG} --help')", file=sys.stderr)
         return 2
     ui = _UI(json_mode=args.json, quiet=args.quiet, stdout=sys.stdout, stderr=sys.stderr)
+
+    def show_warning(message, category, filename, lineno, file=None, line=None):
+        ui.warn(f"{message}")
+
     try:
-        result = args.run(args, ui)
+        with warnings.catch_warnings():
+            warnings.showwarning = show_warning
+            result = args.run(args, ui)
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130

@@ -218,22 +218,23 @@ class InverseLaw:
             items = [(t.coefficient, monomial(t, True)) for t in self.terms]
             body = f"0 = {signed_sum(items, False)} - {ref}"
             body += "  (solved for " + xname + ")"
+        i = self.input
+        prev = self.sign_mode == "previous"
         legend = []
         if self.has_increment_sign:
-            rule = ("s_{k-1}" if latex else "s[k-1]") if self.sign_mode == "previous" else (
-                "consistent branch")
-            legend.append(
-                (rf"s_k = \operatorname{{sign}}(x_{{{self.input},k}} - x_{{{self.input},k-1}})"
-                 if latex else f"s[k] = sign(x{self.input}[k] - x{self.input}[k-1])")
-                + (rf" \approx {rule}" if latex and self.sign_mode == "previous" else
-                   f" ≈ {rule}" if self.sign_mode == "previous" else f" ({rule})")
-            )
+            if latex:
+                rule = r" \approx s_{k-1}" if prev else r"\ \text{(consistent branch)}"
+                legend.append(rf"s_k = \operatorname{{sign}}(x_{{{i},k}} - x_{{{i},k-1}})" + rule)
+            else:
+                rule = " ≈ s[k-1]" if prev else " (consistent branch)"
+                legend.append(f"s[k] = sign(x{i}[k] - x{i}[k-1])" + rule)
         if self.has_input_sign:
-            legend.append(
-                (rf"\sigma_k = \operatorname{{sign}}(x_{{{self.input},k}})" if latex
-                 else f"q[k] = sign(x{self.input}[k])")
-                + (" ≈ previous" if self.sign_mode == "previous" else " (consistent branch)")
-            )
+            if latex:
+                rule = r" \approx \sigma_{k-1}" if prev else r"\ \text{(consistent branch)}"
+                legend.append(rf"\sigma_k = \operatorname{{sign}}(x_{{{i},k}})" + rule)
+            else:
+                rule = " ≈ previous" if prev else " (consistent branch)"
+                legend.append(f"q[k] = sign(x{i}[k])" + rule)
         if legend:
             body += (r",\quad " if latex else ",  where ") + ("; ".join(legend))
         return body
@@ -398,7 +399,8 @@ _HEAD = 22
 # followed by: term_start (nt+1), f_row (nf), f_col (nf), f_pow (nf), coef (nt), px (nt),
 # ps (nt), pq (nt), other input numbers (n_other).
 # State vector: history buffer H (rows × W, columns = samples k−W+L+1 … k+L), then
-# [first-step flag (1.0 before the first step), last status flag, steps taken].
+# [first-step flag (1.0 before the first step), last status flag, steps taken], then
+# scratch space (known parts, polynomial coefficients, the 9 sign branches).
 
 
 def _lower(law: InverseLaw, settings: dict[str, float]) -> tuple[np.ndarray, int, int]:
@@ -434,9 +436,15 @@ def _lower(law: InverseLaw, settings: dict[str, float]) -> tuple[np.ndarray, int
     f64 = lambda v: np.asarray(v, dtype=np.float64)  # noqa: E731
     params = np.concatenate(
         [
-            head, f64(ts), f64(frow), f64(fcol), f64(fpow),
-            f64([t.coefficient for t in law.terms]), f64([t.x_power for t in law.terms]),
-            f64([t.s_power for t in law.terms]), f64([t.sigma_power for t in law.terms]),
+            head,
+            f64(ts),
+            f64(frow),
+            f64(fcol),
+            f64(fpow),
+            f64([t.coefficient for t in law.terms]),
+            f64([t.x_power for t in law.terms]),
+            f64([t.s_power for t in law.terms]),
+            f64([t.sigma_power for t in law.terms]),
             f64(others),
         ]
     )
@@ -606,96 +614,107 @@ def _law_step(params, state, r_next, y_meas, others):  # pragma: no cover - comp
     n_other = int(params[_H_NOTHER])
     sdy = int(params[_H_SDY])
     sy = int(params[_H_SY])
-    o = _HEAD
-    ts = params[o : o + nt + 1]
-    o += nt + 1
-    frow = params[o : o + nf]
-    fcol = params[o + nf : o + 2 * nf]
-    fpow = params[o + 2 * nf : o + 3 * nf]
-    o += 3 * nf
-    coef = params[o : o + nt]
-    px = params[o + nt : o + 2 * nt]
-    ps = params[o + 2 * nt : o + 3 * nt]
-    pq = params[o + 3 * nt : o + 4 * nt]
-    oth = params[o + 4 * nt : o + 4 * nt + n_other]
+    o_ts = _HEAD
+    o_fr = o_ts + nt + 1
+    o_fc = o_fr + nf
+    o_fp = o_fc + nf
+    o_cf = o_fp + nf
+    o_px = o_cf + nt
+    o_ps = o_px + nt
+    o_pq = o_ps + nt
+    o_ot = o_pq + nt
 
-    H = state[: n_rows * W].reshape((n_rows, W))
-    first = state[n_rows * W] != 0.0
+    # history buffer H[r, c] = state[r * W + c] (indexed directly: no views in the hot path)
+    nH = n_rows * W
+    first = state[nH] != 0.0
     # advance time by one sample
-    for r in range(n_rows):
-        for c in range(W - 1):
-            H[r, c] = H[r, c + 1]
-    H[0, W - 1] = r_next
+    for i in range(nH - 1):
+        state[i] = state[i + 1]
+    state[W - 1] = r_next
+    if first and c0 == W - 1:  # lead 0: no reference was known before this one
+        for c in range(W):
+            state[c] = r_next
     for i in range(n_other):
-        j = int(oth[i])
+        j = int(params[o_ot + i])
         v = others[i]
         if first:
             for c in range(c0 + 1):
-                H[j, c] = v
-                H[m + j, c] = 0.0
-                H[2 * m + 1 + j, c] = _sgn(v)
+                state[j * W + c] = v
+                state[(m + j) * W + c] = 0.0
+                state[(2 * m + 1 + j) * W + c] = _sgn(v)
         else:
-            H[j, c0] = v
-            H[m + j, c0] = _sgn(v - H[j, c0 - 1])
-            H[2 * m + 1 + j, c0] = _sgn(v)
+            state[j * W + c0] = v
+            state[(m + j) * W + c0] = _sgn(v - state[j * W + c0 - 1])
+            state[(2 * m + 1 + j) * W + c0] = _sgn(v)
     if measured:
         if first:
             for c in range(c0 + 1):
-                H[0, c] = y_meas
+                state[c] = y_meas
         else:
-            H[0, c0] = y_meas
+            state[c0] = y_meas
     for c in range(1, W):
-        H[sdy, c] = _sgn(H[0, c] - H[0, c - 1])
-        H[sy, c] = _sgn(H[0, c])
-    H[sy, 0] = _sgn(H[0, 0])
+        state[sdy * W + c] = _sgn(state[c] - state[c - 1])
+        state[sy * W + c] = _sgn(state[c])
+    state[sy * W] = _sgn(state[0])
+
+    # scratch space lives in the state vector (no allocation per step)
+    oK = nH + 3
+    oa = oK + nt
+    ob = oa + deg + 1  # branches: x, status, s, q at ob + 9 * field + branch
 
     # known part of every term
-    K = np.empty(nt)
     for t in range(nt):
-        v = coef[t]
-        for j in range(int(ts[t]), int(ts[t + 1])):
-            v *= _ipow(H[int(frow[j]), int(fcol[j])], int(fpow[j]))
-        K[t] = v
+        v = params[o_cf + t]
+        for j in range(int(params[o_ts + t]), int(params[o_ts + t + 1])):
+            v *= _ipow(
+                state[int(params[o_fr + j]) * W + int(params[o_fc + j])], int(params[o_fp + j])
+            )
+        state[oK + t] = v
 
-    x_prev = H[xrow, c0 - 1]
+    x_prev = state[xrow * W + c0 - 1]
     lo = u_min
     hi = u_max
     if rate < np.inf:
         lo = max(lo, x_prev - rate)
         hi = min(hi, x_prev + rate)
     check_s = has_s and not first
-    # branches of (s, q)
-    if not has_s or first:
-        s_list = np.array([0.0])
-    elif consistent_mode:
-        s_list = np.array([1.0, -1.0, 0.0])
-    else:
-        s_list = np.array([H[srow, c0 - 1]])
-    if not has_q:
-        q_list = np.array([0.0])
-    elif consistent_mode:
-        q_list = np.array([1.0, -1.0, 0.0])
-    else:
-        q_list = np.array([H[qrow, c0 - 1]])
-    nb = s_list.shape[0] * q_list.shape[0]
-    bx = np.empty(nb)
-    bst = np.empty(nb, dtype=np.int64)
-    bs = np.empty(nb)
-    bq = np.empty(nb)
-    a = np.zeros(deg + 1)
+    # branches of (s, q): +1, -1, 0 in consistent mode, the previous sign otherwise
+    n_s = 3 if (has_s and not first and consistent_mode) else 1
+    n_q = 3 if (has_q and consistent_mode) else 1
+    s_prev = state[srow * W + c0 - 1] if (has_s and not first) else 0.0
+    q_prev = state[qrow * W + c0 - 1] if has_q else 0.0
+    nb = n_s * n_q
+    a = state[oa : oa + deg + 1]
     b = 0
-    for s in s_list:
-        for q in q_list:
+    for i_s in range(n_s):
+        s = s_prev if n_s == 1 else (1.0 if i_s == 0 else (-1.0 if i_s == 1 else 0.0))
+        for i_q in range(n_q):
+            q = q_prev if n_q == 1 else (1.0 if i_q == 0 else (-1.0 if i_q == 1 else 0.0))
             for p in range(deg + 1):
                 a[p] = 0.0
             for t in range(nt):
-                a[int(px[t])] += K[t] * _ipow(s, int(ps[t])) * _ipow(q, int(pq[t]))
+                a[int(params[o_px + t])] += (
+                    state[oK + t]
+                    * _ipow(s, int(params[o_ps + t]))
+                    * _ipow(q, int(params[o_pq + t]))
+                )
             a[0] -= r_next
             x, st = _solve_branch(
                 a, deg, lo, hi, x_prev, s, q, check_s, has_q, consistent_mode, min_gain
             )
-            bx[b], bst[b], bs[b], bq[b] = x, st, s, q
+            state[ob + b] = x
+            state[ob + 9 + b] = st
+            state[ob + 18 + b] = s
+            state[ob + 27 + b] = q
             b += 1
+    bx = state[ob : ob + 9]
+    bst = state[ob + 9 : ob + 18]
+    bs = state[ob + 18 : ob + 27]
+    bq = state[ob + 27 : ob + 36]
+    K = state[oK : oK + nt]
+    px = params[o_px : o_px + nt]
+    ps = params[o_ps : o_ps + nt]
+    pq = params[o_pq : o_pq + nt]
 
     flag = 0
     if not consistent_mode:
@@ -725,7 +744,7 @@ def _law_step(params, state, r_next, y_meas, others):  # pragma: no cover - comp
             x = hold
             best_res = _true_residual(K, px, ps, pq, r_next, hold, x_prev, first)
             best_dist = abs(hold - x_prev)
-            from_clip = False
+            chosen = -1  # -1: the held input; else 2 * branch + variant
             step = min_step * max(1.0, abs(x_prev))
             for i in range(nb):
                 if bst[i] == 1:
@@ -753,15 +772,20 @@ def _law_step(params, state, r_next, y_meas, others):  # pragma: no cover - comp
                     d = abs(xc - x_prev)
                     if res < best_res or (res == best_res and d < best_dist):
                         x, best_res, best_dist = xc, res, d
-                        from_clip = bst[i] == 2
-            flag = 1 if all_guarded else 4
-            if from_clip:
-                flag |= 2
+                        chosen = 2 * i + variant
+            if chosen < 0:
+                flag = 1 if all_guarded else 4
+            else:
+                i = chosen // 2
+                if bst[i] == 2:
+                    flag = 2  # the branch had no root in the admissible range
+                if chosen % 2 == 1 or not _consistent(x, bs[i], bq[i], x_prev, check_s, has_q):
+                    flag |= 4  # a projection (or an inconsistent raw solution) was applied
     # commit the applied input to the history
-    H[xrow, c0] = x
-    H[srow, c0] = 0.0 if first else _sgn(x - x_prev)
-    H[qrow, c0] = _sgn(x)
-    n = n_rows * W
+    state[xrow * W + c0] = x
+    state[srow * W + c0] = 0.0 if first else _sgn(x - x_prev)
+    state[qrow * W + c0] = _sgn(x)
+    n = nH
     state[n] = 0.0
     state[n + 1] = flag
     state[n + 2] += 1.0
@@ -791,7 +815,7 @@ def inverse_step(params, state, r_next, y_meas):  # pragma: no cover - compiled
     float
         The input ``u_k`` to apply now (held until ``k+1``).
     """
-    return _law_step(params, state, r_next, y_meas, np.zeros(0))
+    return _law_step(params, state, r_next, y_meas, state[:0])
 
 
 @njit(cache=True)
@@ -850,7 +874,8 @@ class InverseCompensator:
         their projections onto the sign-consistent side (``x_{k−1} ± min_step``, or
         ``x_{k−1}`` for ``s = 0``) and the held input, the one with the least one-step model
         residual ``|y_ref,k+L − ŷ_{k+L}|`` evaluated with its *true* signs, flagged
-        ``INCONSISTENT``. The projection matters for held references: a model with
+        ``INCONSISTENT`` (only ``CLIPPED`` when it is a sign-consistent branch solution that
+        the limits clipped). The projection matters for held references: a model with
         ``sign(Δx)`` terms (eq. 13) leaves its loading branch when the input stops
         (``sign(0) = 0``), so it can hold a constant output only with an input that keeps
         creeping by ``min_step`` per sample.
@@ -906,9 +931,7 @@ class InverseCompensator:
         min_gain: float = 1e-9,
         min_step: float = 1e-12,
     ) -> None:
-        self.law_ = derive_inverse(
-            model, input, sign_mode=sign_mode, output_source=output_source
-        )
+        self.law_ = derive_inverse(model, input, sign_mode=sign_mode, output_source=output_source)
         self.model = self.law_.model
         self.input = self.law_.input
         self.sign_mode = sign_mode
@@ -924,7 +947,9 @@ class InverseCompensator:
         self.min_gain = check_scalar(min_gain, "min_gain", nonnegative=True)
         self.min_step = check_scalar(min_step, "min_step", nonnegative=True)
         settings = {
-            "u_min": self.u_min, "u_max": self.u_max, "min_gain": self.min_gain,
+            "u_min": self.u_min,
+            "u_max": self.u_max,
+            "min_gain": self.min_gain,
             "rate_limit": math.inf if self.rate_limit is None else self.rate_limit,
             "min_step": self.min_step,
         }
@@ -948,21 +973,23 @@ class InverseCompensator:
         r = as_signal(r, "reference_initial", min_length=L)
         if r.shape[0] != L:
             raise InputError(
-                "reference_initial", f"needs the {L} reference value(s) y_ref,0 … y_ref,{L - 1}, "
-                f"got {r.shape[0]}"
+                "reference_initial",
+                f"needs the {L} reference value(s) y_ref,0 … y_ref,{L - 1}, got {r.shape[0]}",
             )
         m, rows, W = self.model.n_inputs, self._rows, self._width
         c0 = W - 1 - L
         H = np.zeros((rows, W))
         # column c holds sample c - c0 - 1 before the first step (time k = -1)
         times = np.arange(W) - c0 - 1
-        H[0] = np.where(times <= 0, r[0], r[np.clip(times, 0, L - 1)])
+        if L > 0:
+            H[0] = np.where(times <= 0, r[0], r[np.clip(times, 0, L - 1)])
         H[2 * m + 1, 1:] = np.sign(np.diff(H[0]))
         H[3 * m + 2] = np.sign(H[0])
         xrow = self.input
         H[xrow] = u0
         H[2 * m + 1 + xrow] = np.sign(u0)
-        return np.concatenate([H.reshape(-1), [1.0, 0.0, 0.0]])
+        scratch = np.zeros(len(self.law_.terms) + self.law_.degree + 1 + 36)
+        return np.concatenate([H.reshape(-1), [1.0, 0.0, 0.0], scratch])
 
     def reset(self, reference_initial: float | ArrayLike = 0.0, *, u0: float | None = None) -> None:
         """Return to the initial state before sample 0.
@@ -971,8 +998,9 @@ class InverseCompensator:
         ----------
         reference_initial : float or array_like
             The references known before the first step, ``y_ref,0 … y_ref,L−1`` (a scalar
-            for all of them); earlier ones are held at ``y_ref,0``. For exact tracking it
-            should equal the plant's initial output.
+            for all of them); earlier ones are held at ``y_ref,0``. Ignored when ``L = 0``
+            (then the first reference given to :meth:`step` is held backwards). For exact
+            tracking it should equal the plant's initial output.
         u0 : float, optional
             Input held before sample 0 (default: the constructor's ``u0``).
         """
@@ -1096,8 +1124,9 @@ class InverseCompensator:
         """
         if self._n_other:
             raise InputError(
-                "model", f"compiled() needs a single-input model; this one has "
-                f"{self.model.n_inputs} inputs (use step(..., other_inputs=...))"
+                "model",
+                f"compiled() needs a single-input model; this one has "
+                f"{self.model.n_inputs} inputs (use step(..., other_inputs=...))",
             )
         return CompiledInverse(
             inverse_step, self._params.copy(), self._state.copy(), self._rows * self._width + 1

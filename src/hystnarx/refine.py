@@ -194,8 +194,9 @@ def _records(
         ya = as_signal(yi, yn)
         xa = as_inputs(xi, xn, n_samples=ya.shape[0])
         if xa.shape[1] != model.n_inputs:
-            raise InputError(xn, f"has {xa.shape[1]} input column(s); the model has "
-                             f"{model.n_inputs}")
+            raise InputError(
+                xn, f"has {xa.shape[1]} input column(s); the model has {model.n_inputs}"
+            )
         recs.append(_Record(xa, ya, 0))
     if segments is not None:
         whole = recs[0]
@@ -262,8 +263,18 @@ class _Problem:
             n = S.shape[0]
             J = np.zeros((n, self.nt)) if want_jac else np.zeros((1, 1))
             bad = simulate_sensitivity_kernel(
-                S, self.start, t.term_start, t.f_sig, t.f_lag, t.f_pow, theta,
-                t.rows[0], t.rows[1], self.limit, J, want_jac,
+                S,
+                self.start,
+                t.term_start,
+                t.f_sig,
+                t.f_lag,
+                t.f_pow,
+                theta,
+                t.rows[0],
+                t.rows[1],
+                self.limit,
+                J,
+                want_jac,
             )
             self.last_bad.append(int(bad))
             m = n - r.first
@@ -417,7 +428,7 @@ def refine_free_run(
         # and repeat until the start no longer diverges (each round reaches further).
         for _ in range(_MAX_PREFIX_ROUNDS):
             stops = [
-                r.y.shape[0] if b < 0 else min(r.y.shape[0], max(2 * b, r.first + 4 * prob.nt))
+                r.y.shape[0] if b < 0 else min(r.y.shape[0], max(b // 2, r.first + 4 * prob.nt))
                 for r, b in zip(recs, prob.last_bad)
             ]
             short = [_Record(r.x[:s], r.y[:s], r.first) for r, s in zip(recs, stops)]
@@ -483,8 +494,9 @@ def free_run_rms(
     """
     check_choice(initial, "initial", INITIAL)
     base = model.process_model() if model.has_noise_terms else model
-    rec = _records(base, x, y, int(check_scalar(skip, "skip", integer=True, nonnegative=True)),
-                   None)[0]
+    rec = _records(
+        base, x, y, int(check_scalar(skip, "skip", integer=True, nonnegative=True)), None
+    )[0]
     yi = rec.y if initial == "measured" else np.zeros(base.start)
     yhat = base.free_run(rec.x, yi, on_divergence="flag")
     if base.last_divergence_ is not None:

@@ -47,7 +47,9 @@ class CompiledPlant(NamedTuple):
     y0: float
 
 
-@njit(cache=True)
+# Not cached on disk: its first argument is a dispatcher, possibly a closure made at run
+# time (the DAQ wraps plants that way), which numba's cache cannot pickle.
+@njit
 def _simulate_compiled(step, params, state, y0, u):  # pragma: no cover - compiled
     n = u.shape[0]
     y = np.empty(n)
