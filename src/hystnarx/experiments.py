@@ -64,6 +64,9 @@ PAPER = {
     },
 }
 
+#: Settling time given to the loop at the reference's first value before tracking, in s.
+PREROLL_S = 0.5
+
 PAPER_CLUSTERS = ("y", "x1", "sign(dx1)", "sign(dy)", "y*sign(dy)", "y*sign(dx1)*sign(dy)")
 
 #: Documented keys of ``metrics.json`` (each maps to a number, a list or a nested dict).
@@ -99,7 +102,7 @@ class ReproduceConfig:
     input_rms: float = 2.0
     noise_rms: float = 1e-3
     tf_identification_s: float = 20.0
-    step_levels: tuple[float, ...] = (2.0, 3.0, 4.0, 2.5, 3.5, 2.0)
+    step_levels: tuple[float, ...] = (2.0, -2.0, 1.0, 3.0, -1.0, 0.5)
     step_hold_s: float = 1.0
     tracking_s: float = 2.0
     u_limit: float = 10.0
@@ -108,7 +111,7 @@ class ReproduceConfig:
     def quick(cls, **changes: Any) -> ReproduceConfig:
         """A short configuration for tests (a few seconds of signal per stage)."""
         base = dict(identification_s=8.0, validation_s=4.0, tf_identification_s=6.0,
-                    step_levels=(2.0, 3.0, 2.5), step_hold_s=0.5, tracking_s=1.0)
+                    step_levels=(2.0, -2.0, 1.0), step_hold_s=0.5, tracking_s=1.0)
         base.update(changes)
         return cls(**base)
 
@@ -161,9 +164,9 @@ def identify_models(data: dict[str, np.ndarray]) -> dict[str, dict[str, Any]]:
     u, y = data["u_id"], data["y_id"]
     specs = {
         "paper clusters (eq. 13 structure), LS": dict(clusters=PAPER_CLUSTERS, selection="none"),
-        "FROLS, lag 1, sign(Δx), sign(Δy)": dict(degree=2, y_lags=1, x_lags=1,
-                                                sign_signals=("dx", "dy"), criterion="bic"),
-        "FROLS, lag 2, sign(Δx), sign(Δy), sign(x)": dict(
+        "FROLS, degree 1, lags 3, sign(Δx), sign(Δy), sign(x)": dict(
+            degree=1, y_lags=3, x_lags=3, sign_signals=("dx", "dy", "x"), criterion="bic"),
+        "FROLS, degree 2, lags 2, sign(Δx), sign(Δy), sign(x)": dict(
             degree=2, y_lags=2, x_lags=2, sign_signals=("dx", "dy", "x"), criterion="bic"),
     }
     out = {}
@@ -242,33 +245,39 @@ def _tune(tf: TransferFunction) -> tuple[Any, Any]:
     raise ConvergenceError("the margin-based tuner found no PID, PIDF or PI design")
 
 
+#: Desired closed-loop time constant of the heuristic (SIMC) design, in samples.
+HEURISTIC_TAU_C = 10.0
+
+
 def _heuristic(tf: TransferFunction) -> Any:
-    try:
-        return simc(tf, controller="PI", tau_c=max(1.0, 1.0 / max(abs(tf.poles).min(), 1e-6)))
-    except HystnarxError:
-        return simc(tf, controller="PI", tau_c=5.0)
+    """Skogestad's SIMC PI rule on the FOPDT approximation of the compensated system."""
+    return simc(tf, controller="PI", tau_c=HEURISTIC_TAU_C)
 
 
 def _identify_compensated_tf(r: np.ndarray, y: np.ndarray, cfg: ReproduceConfig) -> Any:
-    """Second-order TF (eq. 17's form) of the compensated system; simpler forms as fallback.
+    """A transfer function of the compensated system that the margin-based tuner can use.
 
-    Output-error fits are tried first; when the best one is unstable (the compensated system
-    is then far from second order) the equation-error fit, then a first-order-plus-dead-time
-    model is used. The chosen form is recorded in ``result.form``.
+    Eq. 17's form, a second-order model fitted by output error, is tried first; then its
+    equation-error fit, a second-order model without zero, and a first-order model. The
+    first that is stable and admits a 60° design is kept (``result.form`` records which):
+    when the inverse cancels the plant's dynamics, the compensated system is close to a pure
+    one-sample delay and eq. 17's form is not identifiable.
     """
-    attempts = (((2, 1), "oe"), ((2, 1), "arx"), ("fopdt", "oe"))
+    attempts = (((2, 1), "oe"), ((2, 1), "arx"), ((2, 0), "oe"), ((1, 0), "oe"))
     last: Exception | None = None
     for order, method in attempts:
         try:
             res = identify_tf(r, y, fs=cfg.fs, order=order, time_unit="samples", method=method,
                               max_nfev=120)
+            if not res.tf.is_stable:
+                raise ConvergenceError("unstable fit")
+            res.gains, res.info = _tune(res.tf)
         except HystnarxError as exc:
             last = exc
             continue
-        if res.tf.is_stable:
-            res.form = f"{order} {method}"
-            return res
-    raise ConvergenceError(f"no stable transfer function fits the compensated system ({last})")
+        res.form = f"order {order}, {'output error' if method == 'oe' else 'equation error'}"
+        return res
+    raise ConvergenceError(f"no transfer function of the compensated system could be tuned ({last})")
 
 
 def _output_gap(cfg: ReproduceConfig) -> list[float] | None:
@@ -343,7 +352,8 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
         res["tf_data"] = {"r": r_v, "y": y_v, "y_tf": tf_res.tf.simulate(r_v)}
 
     with p.step("tuning PIDs and running the steps of Table 2"):
-        software, info = _tune(res["tf"])
+        software, info = tf_res.gains, tf_res.info
+        res["tf_form"] = tf_res.form
         heuristic = _heuristic(res["tf"])
         res["gains"] = {"software": software, "heuristic": heuristic}
         res["tuning_info"] = info
@@ -368,12 +378,15 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
         res["output_gap"] = gap
         tracking = {}
         for which in ("sine", "multi"):
-            ref = paper_reference(which, duration=cfg.tracking_s, fs=cfg.fs)
+            # the run starts with a pre-roll holding the reference's first value, so that the
+            # loop has settled from rest before the reference moves (scored afterwards)
+            ref0 = paper_reference(which, duration=cfg.tracking_s, fs=cfg.fs)
+            skip = _n(cfg, PREROLL_S)
+            ref = np.concatenate([np.full(skip, ref0[0]), ref0])
             run_ = closed_loop(make_plant(cfg, 8), ref, pid=_pid(software, cfg),
                                compensator=_compensator(model, cfg, "consistent"),
                                u_min=-cfg.u_limit, u_max=cfg.u_limit)
             err = run_.y - ref
-            skip = _n(cfg, 0.1)
             reach = np.ones_like(ref, dtype=bool)
             if gap is not None:
                 reach = (ref < gap[0]) | (ref > gap[1])
@@ -562,10 +575,11 @@ def _report(res: dict[str, Any], metrics: dict[str, Any], figs: dict[str, Path])
                 "paper": PAPER["tracking_rmse"][k]} for k, v in res["tracking"].items()])
     if res["output_gap"]:
         a, b = res["output_gap"]
-        rep.note(f"The reconstructed circuit has no stable output between {a:.2f} V and {b:.2f} V "
-                 "(its S-shaped DC curve jumps across it), so no controller can hold the "
-                 "references there; the paper's circuit evidently can. The second RMSE column "
-                 "leaves those samples out.")
+        rep.note(f"The reconstructed circuit has no stable equilibrium with an output between "
+                 f"{a:.2f} V and {b:.2f} V (its S-shaped DC curve jumps across the band). The "
+                 "compensated loop still holds such outputs by switching the circuit between its "
+                 "branches every few samples, which the output stage filters; the second RMSE "
+                 "column leaves those samples out.")
     for key in ("fig10a_tracking_sine", "fig10c_tracking_multi"):
         rep.figure(figs[key], caption=key)
     return rep

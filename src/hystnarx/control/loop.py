@@ -137,6 +137,7 @@ def closed_loop(
     u_min: float = -np.inf,
     u_max: float = np.inf,
     limit: float = 1e9,
+    u_rest: float = 0.0,
 ) -> LoopResult:
     """Simulate the loop of Fig. 5 over a whole reference (one compiled kernel).
 
@@ -147,7 +148,9 @@ def closed_loop(
     reference : array_like, shape (N,)
         Reference ``r_k`` in output units.
     pid : PID
-        The controller; it is reset (bumpless, to zero output) before the run.
+        The controller. It is reset bumplessly before the run: its first output is the
+        plant's initial output ``y_0`` with compensation (the PID's output is a desired
+        output then) and ``u_rest`` without (its output is the plant input).
     compensator : InverseCompensator, optional
         Inverse compensation between PID and plant; reset to the plant's initial output.
     noise_rms : float
@@ -158,6 +161,8 @@ def closed_loop(
         Actuator limits on the plant input.
     limit : float
         Output magnitude counted as divergence (raises :class:`DivergenceError`).
+    u_rest : float
+        The plant input that holds the initial state (0 for plants at rest).
     """
     r = as_signal(reference, "reference", min_length=2)
     noise_rms = check_scalar(noise_rms, "noise_rms", nonnegative=True)
@@ -166,10 +171,12 @@ def closed_loop(
     n = r.shape[0]
     noise = make_rng(seed).standard_normal(n) * noise_rms if noise_rms > 0 else np.zeros(n)
     cp = plant.compiled()
-    pid.reset()
+    y0 = float(cp.y0)
+    first = y0 if compensator is not None else check_scalar(u_rest, "u_rest")
+    pid.reset(first, r0=float(r[0]), y0=y0 + float(noise[0]))
     cpid = pid.compiled()
     if compensator is not None:
-        compensator.reset(float(cp.y0))
+        compensator.reset(y0, u0=check_scalar(u_rest, "u_rest"))
         ci = compensator.compiled()
         inv_step, inv_params, inv_state = ci.step, ci.params, ci.state
     else:
@@ -242,12 +249,18 @@ class LoopController:
         self.u_max = float(u_max)
         self.reset()
 
-    def reset(self, y0: float = 0.0) -> None:
-        """Reset PID (bumpless, zero output) and compensator (history at ``y0``)."""
-        self.pid.reset()
+    def reset(self, y0: float = 0.0, *, r0: float | None = None, u_rest: float = 0.0) -> None:
+        """Reset PID and compensator for a plant at output ``y0`` held by input ``u_rest``.
+
+        The PID starts bumplessly: its first output (for reference ``r0``, default ``y0``)
+        is ``y0`` with compensation and ``u_rest`` without.
+        """
+        r0 = float(y0) if r0 is None else float(r0)
+        first = float(y0) if self.compensator is not None else float(u_rest)
+        self.pid.reset(first, r0=r0, y0=float(y0))
         self._pid = self.pid.compiled()
         if self.compensator is not None:
-            self.compensator.reset(float(y0))
+            self.compensator.reset(float(y0), u0=float(u_rest))
             c = self.compensator.compiled()
             inv_step, self._ip, self._is = c.step, c.params, c.state
         else:
