@@ -157,3 +157,27 @@ def test_probe_detects_broken_images_and_console_errors(tmp_path):
     joined = "\n".join(errors)
     assert "Content Security Policy" in joined
     assert "undefinedFunction" in joined
+
+
+def test_reproduce_report_loads_in_chromium(tmp_path):
+    """The report written by ``hystnarx reproduce`` (short configuration) in the browser."""
+    from hystnarx.experiments import ReproduceConfig, reproduce
+
+    out = tmp_path / "reproduce"
+    reproduce(out, config=ReproduceConfig.quick(), progress=False)
+    report = out / "report.html"
+    n_figures = report.read_text(encoding="utf-8").count("<img")
+    assert n_figures >= 10
+    title, errors = _probe(report, tmp_path)
+    assert title == f"IMAGES_OK {n_figures}"
+    assert errors == []
+    ARTIFACTS.mkdir(exist_ok=True)
+    shot = ARTIFACTS / "reproduce_report.png"
+    shot.unlink(missing_ok=True)
+    proc = _chromium(
+        [f"--screenshot={shot}", "--window-size=1200,4000", "--virtual-time-budget=5000",
+         report.resolve().as_uri()],
+        tmp_path / "profile-shot",
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert shot.stat().st_size > 10_000

@@ -22,7 +22,44 @@ from .errors import (
     TermSyntaxError,
 )
 
+# The public API, imported lazily so that ``import hystnarx`` (and the CLI's --help) stays
+# fast: numba kernels compile or load only when a module that needs them is first used.
+_LAZY = {
+    "PolynomialNARX": "model",
+    "paper_model": "model",
+    "textbook_model": "model",
+    "load_model": "model",
+    "NARXIdentifier": "identification",
+    "identify": "identification",
+    "refine_free_run": "refine",
+    "nrmse": "metrics",
+    "rmse": "metrics",
+    "parse_term": "terms",
+    "candidate_terms": "terms",
+    "cluster_table": "analysis",
+    "equilibria": "analysis",
+    "stability_interval": "analysis",
+    "bounding_structure": "analysis",
+    "hysteresis_check": "analysis",
+    "derive_inverse": "inverse",
+    "InverseCompensator": "inverse",
+    "HystereticCircuit": "plants",
+    "DAQ": "plants",
+    "BoucWen": "plants",
+    "reproduce": "experiments",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module 'hystnarx' has no attribute {name!r}")
+
+
 __all__ = [
+    *sorted(_LAZY),
     "ConvergenceError",
     "DataFileError",
     "DivergenceError",

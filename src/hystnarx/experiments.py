@@ -30,7 +30,7 @@ from . import plotting
 from ._progress import Progress
 from ._validation import check_choice, check_scalar
 from .analysis import bounding_structure, hysteresis_check, stability_interval
-from .control import PID, identify_tf, simc, step_info, tune_pid, validate_tf
+from .control import PID, identify_tf, simc, tune_pid, validate_tf
 from .control.loop import LoopResult, closed_loop
 from .control.tf import TransferFunction
 from .errors import ConvergenceError, DivergenceError, HystnarxError, InputError
@@ -51,16 +51,39 @@ PAPER = {
     "stability_interval": {"loading": [-1.8687, 4.1498], "unloading": [-6.3402, 2.8551]},
     "tracking_rmse": {"sine": 0.01, "multi": 0.04},
     "table2": {
-        "software, compensated": {"kp": 3.27, "ki": 0.35, "kd": 7.69, "rise_2v": 0.030,
-                                  "rise_mean": 0.029, "settling_2v": 0.100,
-                                  "settling_mean": 0.104, "sse_2v": 0.05, "sse_mean": 0.05},
-        "heuristic, compensated": {"kp": 2.23, "ki": 0.14, "kd": 4.25, "rise_2v": 0.330,
-                                   "rise_mean": 0.339, "settling_2v": 0.359,
-                                   "settling_mean": 0.366, "sse_2v": 0.16, "sse_mean": 0.15},
-        "heuristic, no compensation": {"kp": 2.23, "ki": 0.14, "kd": 4.25, "rise_2v": 0.690,
-                                       "rise_mean": 0.682, "settling_2v": 0.740,
-                                       "settling_mean": 0.742, "sse_2v": 3.82,
-                                       "sse_mean": 3.51},
+        "software, compensated": {
+            "kp": 3.27,
+            "ki": 0.35,
+            "kd": 7.69,
+            "rise_2v": 0.030,
+            "rise_mean": 0.029,
+            "settling_2v": 0.100,
+            "settling_mean": 0.104,
+            "sse_2v": 0.05,
+            "sse_mean": 0.05,
+        },
+        "heuristic, compensated": {
+            "kp": 2.23,
+            "ki": 0.14,
+            "kd": 4.25,
+            "rise_2v": 0.330,
+            "rise_mean": 0.339,
+            "settling_2v": 0.359,
+            "settling_mean": 0.366,
+            "sse_2v": 0.16,
+            "sse_mean": 0.15,
+        },
+        "heuristic, no compensation": {
+            "kp": 2.23,
+            "ki": 0.14,
+            "kd": 4.25,
+            "rise_2v": 0.690,
+            "rise_mean": 0.682,
+            "settling_2v": 0.740,
+            "settling_mean": 0.742,
+            "sse_2v": 3.82,
+            "sse_mean": 3.51,
+        },
     },
 }
 
@@ -110,15 +133,29 @@ class ReproduceConfig:
     @classmethod
     def quick(cls, **changes: Any) -> ReproduceConfig:
         """A short configuration for tests (a few seconds of signal per stage)."""
-        base = dict(identification_s=8.0, validation_s=4.0, tf_identification_s=6.0,
-                    step_levels=(2.0, -2.0, 1.0), step_hold_s=0.5, tracking_s=1.0)
+        base = dict(
+            identification_s=8.0,
+            validation_s=4.0,
+            tf_identification_s=6.0,
+            step_levels=(2.0, -2.0, 1.0),
+            step_hold_s=0.5,
+            tracking_s=1.0,
+        )
         base.update(changes)
         return cls(**base)
 
     def validate(self) -> None:
         check_choice(self.preset, "preset", tuple(PRESETS))
-        for name in ("fs", "identification_s", "validation_s", "input_rms",
-                     "tf_identification_s", "step_hold_s", "tracking_s", "u_limit"):
+        for name in (
+            "fs",
+            "identification_s",
+            "validation_s",
+            "input_rms",
+            "tf_identification_s",
+            "step_hold_s",
+            "tracking_s",
+            "u_limit",
+        ):
             check_scalar(getattr(self, name), name, positive=True)
         check_scalar(self.noise_rms, "noise_rms", nonnegative=True)
         check_scalar(self.seed, "seed", integer=True, nonnegative=True)
@@ -136,16 +173,25 @@ def _n(cfg: ReproduceConfig, seconds: float) -> int:
 def make_plant(cfg: ReproduceConfig, seed_offset: int = 0) -> DAQ:
     """The circuit behind the 16-bit DAQ with seeded measurement noise."""
     circuit = HystereticCircuit(preset=cfg.preset, fs=cfg.fs)
-    return DAQ(circuit, noise_rms=cfg.noise_rms, seed=cfg.seed * 1000 + seed_offset,
-               input_range=(-cfg.u_limit, cfg.u_limit))
+    return DAQ(
+        circuit,
+        noise_rms=cfg.noise_rms,
+        seed=cfg.seed * 1000 + seed_offset,
+        input_range=(-cfg.u_limit, cfg.u_limit),
+    )
 
 
 def acquire(cfg: ReproduceConfig) -> dict[str, np.ndarray]:
     """Identification and validation records (filtered noise, 6 Hz, through the DAQ)."""
     out = {}
     for name, seconds, offset in (("id", cfg.identification_s, 1), ("val", cfg.validation_s, 2)):
-        u = filtered_noise(_n(cfg, seconds), fs=cfg.fs, cutoff=6.0, rms=cfg.input_rms,
-                           seed=cfg.seed * 1000 + offset)
+        u = filtered_noise(
+            _n(cfg, seconds),
+            fs=cfg.fs,
+            cutoff=6.0,
+            rms=cfg.input_rms,
+            seed=cfg.seed * 1000 + offset,
+        )
         u = np.clip(u, -cfg.u_limit, cfg.u_limit)
         out[f"u_{name}"] = u
         out[f"y_{name}"] = make_plant(cfg, offset).simulate(u)
@@ -165,9 +211,11 @@ def identify_models(data: dict[str, np.ndarray]) -> dict[str, dict[str, Any]]:
     specs = {
         "paper clusters (eq. 13 structure), LS": dict(clusters=PAPER_CLUSTERS, selection="none"),
         "FROLS, degree 1, lags 3, sign(Δx), sign(Δy), sign(x)": dict(
-            degree=1, y_lags=3, x_lags=3, sign_signals=("dx", "dy", "x"), criterion="bic"),
+            degree=1, y_lags=3, x_lags=3, sign_signals=("dx", "dy", "x"), criterion="bic"
+        ),
         "FROLS, degree 2, lags 2, sign(Δx), sign(Δy), sign(x)": dict(
-            degree=2, y_lags=2, x_lags=2, sign_signals=("dx", "dy", "x"), criterion="bic"),
+            degree=2, y_lags=2, x_lags=2, sign_signals=("dx", "dy", "x"), criterion="bic"
+        ),
     }
     out = {}
     for name, opts in specs.items():
@@ -204,8 +252,9 @@ def _compensator(model: PolynomialNARX, cfg: ReproduceConfig, mode: str) -> Inve
 def _steps(cfg: ReproduceConfig, y_rest: float) -> tuple[np.ndarray, list[int]]:
     pre = _n(cfg, 0.25)
     hold = _n(cfg, cfg.step_hold_s)
-    r = np.concatenate([np.full(pre, y_rest), staircase(cfg.step_levels, cfg.step_hold_s,
-                                                        fs=cfg.fs)])
+    r = np.concatenate(
+        [np.full(pre, y_rest), staircase(cfg.step_levels, cfg.step_hold_s, fs=cfg.fs)]
+    )
     starts = [pre + i * hold for i in range(len(cfg.step_levels))]
     return r, starts
 
@@ -222,9 +271,12 @@ def _step_metrics(res: LoopResult, starts: list[int], hold: int) -> dict[str, fl
     rise = [cap if not np.isfinite(v) else v for v in rise]
     settle = [cap if not np.isfinite(v) else v for v in settle]
     return {
-        "rise_2v": float(rise[0]), "rise_mean": float(np.mean(rise)),
-        "settling_2v": float(settle[0]), "settling_mean": float(np.mean(settle)),
-        "sse_2v": float(sse[0]), "sse_mean": float(np.mean(sse)),
+        "rise_2v": float(rise[0]),
+        "rise_mean": float(np.mean(rise)),
+        "settling_2v": float(settle[0]),
+        "settling_mean": float(np.mean(settle)),
+        "sse_2v": float(sse[0]),
+        "sse_mean": float(np.mean(sse)),
     }
 
 
@@ -232,8 +284,15 @@ def _pid(gains: Any, cfg: ReproduceConfig) -> PID:
     tf = getattr(gains, "tf", 0.0) or 0.0
     if gains.kd > 0 and tf <= 0:
         tf = gains.kd / max(gains.kp, 1e-12) / 10.0
-    return PID(max(gains.kp, 0.0), max(gains.ki, 0.0), max(gains.kd, 0.0), dt=1.0, tf=tf,
-               u_min=-cfg.u_limit, u_max=cfg.u_limit)
+    return PID(
+        max(gains.kp, 0.0),
+        max(gains.ki, 0.0),
+        max(gains.kd, 0.0),
+        dt=1.0,
+        tf=tf,
+        u_min=-cfg.u_limit,
+        u_max=cfg.u_limit,
+    )
 
 
 def _tune(tf: TransferFunction) -> tuple[Any, Any]:
@@ -267,8 +326,9 @@ def _identify_compensated_tf(r: np.ndarray, y: np.ndarray, cfg: ReproduceConfig)
     last: Exception | None = None
     for order, method in attempts:
         try:
-            res = identify_tf(r, y, fs=cfg.fs, order=order, time_unit="samples", method=method,
-                              max_nfev=120)
+            res = identify_tf(
+                r, y, fs=cfg.fs, order=order, time_unit="samples", method=method, max_nfev=120
+            )
             if not res.tf.is_stable:
                 raise ConvergenceError("unstable fit")
             res.gains, res.info = _tune(res.tf)
@@ -277,7 +337,9 @@ def _identify_compensated_tf(r: np.ndarray, y: np.ndarray, cfg: ReproduceConfig)
             continue
         res.form = f"order {order}, {'output error' if method == 'oe' else 'equation error'}"
         return res
-    raise ConvergenceError(f"no transfer function of the compensated system could be tuned ({last})")
+    raise ConvergenceError(
+        f"no transfer function of the compensated system could be tuned ({last})"
+    )
 
 
 def _output_gap(cfg: ReproduceConfig) -> list[float] | None:
@@ -333,7 +395,11 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
         for mode in ("consistent", "previous"):
             u = _compensator(model, cfg, mode).compensate(r)
             y = plant.simulate(u)
-            comp_runs[mode] = {"u": u, "y": y, "rmse": float(np.sqrt(np.mean((y[5:] - r[5:]) ** 2)))}
+            comp_runs[mode] = {
+                "u": u,
+                "y": y,
+                "rmse": float(np.sqrt(np.mean((y[5:] - r[5:]) ** 2))),
+            }
         tri = triangle(fs=cfg.fs, duration=3.0, frequency=1.0, amplitude=float(max(abs(lo), hi)))
         comp_runs["open"] = {"u": tri, "y": plant.simulate(tri)}
         res["compensation"] = {"reference": r, **comp_runs}
@@ -344,8 +410,9 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
         r_tf = 3.0 + filtered_noise(n_tf, fs=cfg.fs, cutoff=40.0, rms=0.5, seed=cfg.seed * 1000 + 5)
         y_tf = make_plant(cfg, 5).simulate(comp.compensate(r_tf))
         tf_res = _identify_compensated_tf(r_tf, y_tf, cfg)
-        r_v = 3.0 + filtered_noise(n_tf // 2, fs=cfg.fs, cutoff=40.0, rms=0.5,
-                                   seed=cfg.seed * 1000 + 6)
+        r_v = 3.0 + filtered_noise(
+            n_tf // 2, fs=cfg.fs, cutoff=40.0, rms=0.5, seed=cfg.seed * 1000 + 6
+        )
         y_v = make_plant(cfg, 6).simulate(comp.compensate(r_v))
         res["tf"] = tf_res.tf
         res["tf_validation_nrmse"] = float(validate_tf(tf_res.tf, r_v, y_v))
@@ -367,10 +434,19 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
             ("heuristic, no compensation", heuristic, False),
         ):
             c = _compensator(model, cfg, "consistent") if compensated else None
-            run_ = closed_loop(make_plant(cfg, 7), r_steps, pid=_pid(gains, cfg), compensator=c,
-                               u_min=-cfg.u_limit, u_max=cfg.u_limit)
-            runs[label] = {"loop": run_, "metrics": _step_metrics(run_, starts, hold),
-                           "gains": gains}
+            run_ = closed_loop(
+                make_plant(cfg, 7),
+                r_steps,
+                pid=_pid(gains, cfg),
+                compensator=c,
+                u_min=-cfg.u_limit,
+                u_max=cfg.u_limit,
+            )
+            runs[label] = {
+                "loop": run_,
+                "metrics": _step_metrics(run_, starts, hold),
+                "gains": gains,
+            }
         res["steps"] = runs
 
     with p.step("tracking the references of Fig. 10"):
@@ -383,9 +459,14 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
             ref0 = paper_reference(which, duration=cfg.tracking_s, fs=cfg.fs)
             skip = _n(cfg, PREROLL_S)
             ref = np.concatenate([np.full(skip, ref0[0]), ref0])
-            run_ = closed_loop(make_plant(cfg, 8), ref, pid=_pid(software, cfg),
-                               compensator=_compensator(model, cfg, "consistent"),
-                               u_min=-cfg.u_limit, u_max=cfg.u_limit)
+            run_ = closed_loop(
+                make_plant(cfg, 8),
+                ref,
+                pid=_pid(software, cfg),
+                compensator=_compensator(model, cfg, "consistent"),
+                u_min=-cfg.u_limit,
+                u_max=cfg.u_limit,
+            )
             err = run_.y - ref
             reach = np.ones_like(ref, dtype=bool)
             if gap is not None:
@@ -394,7 +475,8 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
             tracking[which] = {
                 "loop": run_,
                 "rmse": float(np.sqrt(np.mean(err[skip:] ** 2))),
-                "rmse_reachable": float(np.sqrt(np.mean(err[reach] ** 2))) if reach.any()
+                "rmse_reachable": float(np.sqrt(np.mean(err[reach] ** 2)))
+                if reach.any()
                 else float("nan"),
             }
         res["tracking"] = tracking
@@ -403,40 +485,55 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
 
 def metrics_of(res: dict[str, Any]) -> dict[str, Any]:
     """The JSON-ready numbers of a :func:`run` result (see :data:`METRIC_KEYS`)."""
+
     def gains_dict(g: Any) -> dict[str, float]:
-        return {"kp": float(g.kp), "ki": float(g.ki), "kd": float(g.kd),
-                "tf": float(getattr(g, "tf", 0.0) or 0.0)}
+        return {
+            "kp": float(g.kp),
+            "ki": float(g.ki),
+            "kd": float(g.kd),
+            "tf": float(getattr(g, "tf", 0.0) or 0.0),
+        }
 
     info = res["tuning_info"]
     lemma = res["lemma7"]
     m: dict[str, Any] = {
         "config": {k: (list(v) if isinstance(v, tuple) else v) for k, v in res["config"].items()},
         "narx_validation_nrmse": {k: _finite_or_none(v["nrmse"]) for k, v in res["models"].items()},
-        "narx_models": {k: {str(t): float(c) for t, c in zip(v["model"].terms,
-                                                             v["model"].coefficients)}
-                        for k, v in res["models"].items()},
+        "narx_models": {
+            k: {str(t): float(c) for t, c in zip(v["model"].terms, v["model"].coefficients)}
+            for k, v in res["models"].items()
+        },
         "selected_model": res["selected_model"],
         "stability_interval": res["intervals"],
-        "lemma7": None if lemma is None else {
+        "lemma7": None
+        if lemma is None
+        else {
             "verdict": bool(lemma.verdict),
             "loop_area": _finite_or_none(lemma.loop_area),
             "reasons": list(lemma.reasons),
         },
-        "compensation_rmse": {k: res["compensation"][k]["rmse"]
-                              for k in ("consistent", "previous")},
-        "tf": {"num": [float(v) for v in res["tf"].num], "den": [float(v) for v in res["tf"].den],
-               "time_unit": "samples"},
+        "compensation_rmse": {
+            k: res["compensation"][k]["rmse"] for k in ("consistent", "previous")
+        },
+        "tf": {
+            "num": [float(v) for v in res["tf"].num],
+            "den": [float(v) for v in res["tf"].den],
+            "time_unit": "samples",
+        },
         "tf_validation_nrmse": res["tf_validation_nrmse"],
         "gains": {k: gains_dict(g) for k, g in res["gains"].items()},
-        "tuning_info": {"crossover_rad_per_sample": float(info.crossover),
-                        "phase_margin_deg": float(info.phase_margin),
-                        "gain_margin": _finite_or_none(info.gain_margin),
-                        "closed_loop_stable": bool(info.closed_loop_stable),
-                        "controller": info.controller},
+        "tuning_info": {
+            "crossover_rad_per_sample": float(info.crossover),
+            "phase_margin_deg": float(info.phase_margin),
+            "gain_margin": _finite_or_none(info.gain_margin),
+            "closed_loop_stable": bool(info.closed_loop_stable),
+            "controller": info.controller,
+        },
         "table2": {k: v["metrics"] for k, v in res["steps"].items()},
         "tracking_rmse": {k: v["rmse"] for k, v in res["tracking"].items()},
-        "tracking_rmse_reachable": {k: _finite_or_none(v["rmse_reachable"])
-                                    for k, v in res["tracking"].items()},
+        "tracking_rmse_reachable": {
+            k: _finite_or_none(v["rmse_reachable"]) for k, v in res["tracking"].items()
+        },
         "output_gap": res["output_gap"],
     }
     return m
@@ -467,93 +564,218 @@ def _figures(res: dict[str, Any], out: Path) -> dict[str, Path]:
         figs[name] = plotting.save_figure(fig, out / name)[0]
 
     series = {"circuit (measured)": data["y_val"][:n], "selected model": sel["y_sim"][:n]}
-    if np.all(np.isfinite(paper_m["y_sim"][:n])):
+    if paper_m is not sel and np.isfinite(paper_m["nrmse"]) and paper_m["nrmse"] < 1.0:
         series["paper clusters"] = paper_m["y_sim"][:n]
-    save("fig6a_validation", plotting.time_series(
-        t, series, xlabel="time (s)", ylabel="output y (V)",
-        title="Free-run validation (Fig. 6a)"))
-    save("fig6b_loops", plotting.xy_loops(
-        {"circuit": (data["u_val"][:n], data["y_val"][:n]),
-         "selected model": (data["u_val"][:n], sel["y_sim"][:n])},
-        xlabel="input u (V)", ylabel="output y (V)", title="Hysteresis loops (Fig. 6b)"))
+    save(
+        "fig6a_validation",
+        plotting.time_series(
+            t,
+            series,
+            xlabel="time (s)",
+            ylabel="output y (V)",
+            title="Free-run validation (Fig. 6a)",
+        ),
+    )
+    save(
+        "fig6b_loops",
+        plotting.xy_loops(
+            {
+                "circuit": (data["u_val"][:n], data["y_val"][:n]),
+                "selected model": (data["u_val"][:n], sel["y_sim"][:n]),
+            },
+            xlabel="input u (V)",
+            ylabel="output y (V)",
+            title="Hysteresis loops (Fig. 6b)",
+        ),
+    )
     bs = res["bounding"]
-    save("bounding_structure", plotting.bounding_structure_overlay(
-        bs.x, bs.loading, bs.unloading, {"circuit": (data["u_val"][:n], data["y_val"][:n])},
-        xlabel="input x̄ (V)", ylabel="equilibrium ȳ (V)",
-        title="Bounding structure H of the selected model (Def. 6)"))
+    save(
+        "bounding_structure",
+        plotting.bounding_structure_overlay(
+            bs.x,
+            bs.loading,
+            bs.unloading,
+            {"circuit": (data["u_val"][:n], data["y_val"][:n])},
+            xlabel="input x̄ (V)",
+            ylabel="equilibrium ȳ (V)",
+            title="Bounding structure H of the selected model (Def. 6)",
+        ),
+    )
     comp = res["compensation"]
-    save("fig7a_hysteresis", plotting.xy_loops(
-        {"circuit, 1 Hz triangle": (comp["open"]["u"], comp["open"]["y"])},
-        xlabel="input u (V)", ylabel="output y (V)", title="Hysteresis of the circuit (Fig. 7a)"))
-    save("fig7b_compensated", plotting.xy_loops(
-        {f"sign mode {m}": (comp["reference"][5:], comp[m]["y"][5:]) for m in
-         ("consistent", "previous")},
-        xlabel="reference y_ref (V)", ylabel="output y (V)",
-        title="Inverse compensation, open loop (Fig. 7b)"))
+    save(
+        "fig7a_hysteresis",
+        plotting.xy_loops(
+            {"circuit, 1 Hz triangle": (comp["open"]["u"], comp["open"]["y"])},
+            xlabel="input u (V)",
+            ylabel="output y (V)",
+            title="Hysteresis of the circuit (Fig. 7a)",
+        ),
+    )
+    save(
+        "fig7b_compensated",
+        plotting.xy_loops(
+            {
+                f"sign mode {m}": (comp["reference"][5:], comp[m]["y"][5:])
+                for m in ("consistent", "previous")
+            },
+            xlabel="reference y_ref (V)",
+            ylabel="output y (V)",
+            title="Inverse compensation, open loop (Fig. 7b)",
+        ),
+    )
     for label, fname, title in (
-        ("heuristic, compensated", "fig8a_heuristic_compensated", "Heuristic PID, compensated (Fig. 8a)"),
-        ("heuristic, no compensation", "fig8b_heuristic_uncompensated",
-         "Heuristic PID, no compensation (Fig. 8b)"),
-        ("software, compensated", "fig9_software_compensated",
-         "Margin-tuned PID, compensated (Fig. 9)"),
+        (
+            "heuristic, compensated",
+            "fig8a_heuristic_compensated",
+            "Heuristic PID, compensated (Fig. 8a)",
+        ),
+        (
+            "heuristic, no compensation",
+            "fig8b_heuristic_uncompensated",
+            "Heuristic PID, no compensation (Fig. 8b)",
+        ),
+        (
+            "software, compensated",
+            "fig9_software_compensated",
+            "Margin-tuned PID, compensated (Fig. 9)",
+        ),
     ):
         lp = res["steps"][label]["loop"]
-        save(fname, plotting.step_responses(lp.t, lp.reference, {"output": lp.y},
-                                            xlabel="time (s)", ylabel="output y (V)", title=title))
+        save(
+            fname,
+            plotting.step_responses(
+                lp.t,
+                lp.reference,
+                {"output": lp.y},
+                xlabel="time (s)",
+                ylabel="output y (V)",
+                title=title,
+            ),
+        )
     for which, fname in (("sine", "fig10a_tracking_sine"), ("multi", "fig10c_tracking_multi")):
         lp = res["tracking"][which]["loop"]
-        save(fname, plotting.tracking(lp.t, lp.reference, lp.y, xlabel="time (s)",
-                                      ylabel="output y (V)",
-                                      title=f"Tracking the Fig. 10 reference '{which}'"))
+        save(
+            fname,
+            plotting.tracking(
+                lp.t,
+                lp.reference,
+                lp.y,
+                xlabel="time (s)",
+                ylabel="output y (V)",
+                title=f"Tracking the Fig. 10 reference '{which}'",
+            ),
+        )
     return figs
+
+
+CAPTIONS = {
+    "fig6a_validation": "Free-run simulation of the selected model on the validation record "
+    "(first 4 s) against the circuit; the paper-clusters model is drawn when its nRMSE < 1.",
+    "fig6b_loops": "Input–output loops of the circuit and of the model's free run.",
+    "bounding_structure": "Stable loading and unloading equilibria of the selected model "
+    "(bounding structure H, Def. 6) with the circuit's validation loops.",
+    "fig7a_hysteresis": "The circuit driven directly by a 1 Hz triangle: the hysteresis to "
+    "compensate.",
+    "fig7b_compensated": "Inverse + circuit driven by a 3 ± 1 V, 1 Hz reference, in both sign "
+    "modes: output against reference (a line of slope 1 is perfect compensation).",
+    "fig8a_heuristic_compensated": "Steps with the heuristic (SIMC) PI and the inverse.",
+    "fig8b_heuristic_uncompensated": "The same PI without the inverse: the loop limit-cycles on "
+    "the circuit's branch jumps.",
+    "fig9_software_compensated": "Steps with the margin-tuned PID (60° phase margin) and the "
+    "inverse.",
+    "fig10a_tracking_sine": "Tracking 2 + 2 sin(4πt) with the margin-tuned PID and the inverse "
+    "(after a 0.5 s pre-roll at the first value).",
+    "fig10c_tracking_multi": "Tracking 4 sin(πt) + 1.2 sin(4πt) + 1.5 sin(8πt) + 0.8 sin(6πt).",
+}
 
 
 def _report(res: dict[str, Any], metrics: dict[str, Any], figs: dict[str, Path]) -> Report:
     cfg = res["config"]
-    rep = Report("hystnarx reproduce — Pereira et al. (2019) on the simulated circuit",
-                 subtitle=f"preset {cfg['preset']}, seed {cfg['seed']}, fs {cfg['fs']:g} Hz")
+    rep = Report(
+        "hystnarx reproduce — Pereira et al. (2019) on the simulated circuit",
+        subtitle=f"preset {cfg['preset']}, seed {cfg['seed']}, fs {cfg['fs']:g} Hz",
+    )
     rep.section("What was run")
     rep.paragraph(
         "Every step of the paper on the built-in reconstruction of its circuit (the schematic is "
         "not published; see docs/circuit.md). The paper's numbers come from its hardware; ours "
         "from the simulation. Absolute values are expected to differ; the claims to check are the "
         "relations: the model shows hysteresis, the inverse linearises the plant, compensation "
-        "beats no compensation.")
+        "beats no compensation."
+    )
     rep.section("Identification and validation (Fig. 6)")
-    rows = [{"model": k, "terms": v["model"].n_terms, "validation nRMSE (ours)": v["nrmse"],
-             "paper": PAPER["narx_validation_nrmse"]} for k, v in res["models"].items()]
+    rows = [
+        {
+            "model": k,
+            "terms": v["model"].n_terms,
+            "validation nRMSE (ours)": v["nrmse"],
+            "paper": PAPER["narx_validation_nrmse"],
+        }
+        for k, v in res["models"].items()
+    ]
     rep.table(rows, caption="Free-run normalised RMSE (eq. 8) on the validation record")
     paper_nr = next(iter(res["models"].values()))["nrmse"]
     if not np.isfinite(paper_nr) or paper_nr > 2 * PAPER["narx_validation_nrmse"]:
-        rep.note("The paper's structure (first order, unit lags) cannot follow the reconstructed "
-                 "circuit: its jumps between branches and the output stage's ringing need lag-2 "
-                 "terms and sign(x) regressors, which automatic selection finds.")
+        rep.note(
+            "The paper's structure (first order, unit lags) cannot follow the reconstructed "
+            "circuit: its jumps between branches and the output stage's ringing need lag-2 "
+            "terms and sign(x) regressors, which automatic selection finds."
+        )
     rep.equation(res["models"][res["selected_model"]]["model"].equation())
     for key in ("fig6a_validation", "fig6b_loops"):
-        rep.figure(figs[key], caption=key)
+        rep.figure(figs[key], caption=CAPTIONS[key])
     rep.section("Bounding structure and Lemma 7 (eq. 14–15)")
     iv = res["intervals"]
     if iv:
-        rep.table([{"regime": k, "stable interval of sign(Δy) (ours)": str(v),
-                    "paper": str(PAPER["stability_interval"][k])} for k, v in iv.items()],
-                  caption="Stability intervals, paper clusters model")
+        rep.table(
+            [
+                {
+                    "regime": k,
+                    "stable interval of sign(Δy) (ours)": str(v),
+                    "paper": str(PAPER["stability_interval"][k]),
+                }
+                for k, v in iv.items()
+            ],
+            caption="Stability intervals, paper clusters model",
+        )
     lemma = res["lemma7"]
     if lemma is not None:
         rep.paragraph(f"Lemma 7 verdict for the selected model: {lemma.verdict}.")
         for reason in lemma.reasons:
             rep.paragraph("– " + reason)
-    rep.figure(figs["bounding_structure"], caption="bounding structure")
+    rep.figure(figs["bounding_structure"], caption=CAPTIONS["bounding_structure"])
     rep.section("Inverse compensation (eq. 16, Fig. 7)")
     rep.equation(res["law"].equation())
-    rep.table([{"sign mode": m, "open-loop tracking RMSE (V)": res["compensation"][m]["rmse"]}
-               for m in ("consistent", "previous")], caption="Compensated open loop, 3 ± 1 V sine")
+    rep.table(
+        [
+            {"sign mode": m, "open-loop tracking RMSE (V)": res["compensation"][m]["rmse"]}
+            for m in ("consistent", "previous")
+        ],
+        caption="Compensated open loop, 3 ± 1 V sine",
+    )
     for key in ("fig7a_hysteresis", "fig7b_compensated"):
-        rep.figure(figs[key], caption=key)
+        rep.figure(figs[key], caption=CAPTIONS[key])
     rep.section("Transfer function of the compensated system (eq. 17)")
     rep.equation(f"ours:  {res['tf']}")
-    rep.equation("paper: H(s) = (0.01592 s + 0.05524) / (s² + 0.142 s + 0.05544)  (s in rad/sample)")
-    rep.table([{"": "validation nRMSE", "ours": res["tf_validation_nrmse"],
-                "paper": PAPER["tf_validation_nrmse"]}])
+    rep.equation(
+        "paper: H(s) = (0.01592 s + 0.05524) / (s² + 0.142 s + 0.05544)  (s in rad/sample)"
+    )
+    rep.table(
+        [
+            {
+                "": "validation nRMSE",
+                "ours": res["tf_validation_nrmse"],
+                "paper": PAPER["tf_validation_nrmse"],
+            }
+        ]
+    )
+    rep.paragraph(f"Form used: {res['tf_form']}.")
+    rep.note(
+        "Our inverse comes from a model that captures the output stage's dynamics (lags up "
+        "to 3), so it cancels them and the compensated system is close to a one-sample "
+        "delay; eq. 17's 30 Hz resonance, left over by the paper's first-order model, is "
+        "absent, and a second-order fit of a near-delay is poorly determined (larger nRMSE)."
+    )
     rep.section("PID control and Table 2 (Fig. 8–9)")
     rows = []
     for label, v in res["steps"].items():
@@ -564,24 +786,48 @@ def _report(res: dict[str, Any], metrics: dict[str, Any], figs: dict[str, Path])
             row[f"{key} ours"] = v["metrics"][key]
             row[f"{key} paper"] = pm[key]
         rows.append(row)
-    rep.table(rows, caption="Table 2: rise and settling time (s), steady-state error (%); gains in "
-              "sample-time units (ours) — paper's gains: 3.27/0.35/7.69 and 2.23/0.14/4.25")
-    for key in ("fig8a_heuristic_compensated", "fig8b_heuristic_uncompensated",
-                "fig9_software_compensated"):
-        rep.figure(figs[key], caption=key)
+    rep.table(
+        rows,
+        caption="Table 2: rise and settling time (s), steady-state error (%); gains in "
+        "sample-time units (ours) — paper's gains: 3.27/0.35/7.69 and 2.23/0.14/4.25",
+    )
+    rep.note(
+        "Without compensation the PI limit-cycles on the circuit's branch jumps: its "
+        "'rise time' is short only because the output oscillates through the levels; the "
+        "settling time (the whole hold when it never settles) and the steady-state error "
+        "are the meaningful figures for that row. Steps that end inside the band with no "
+        "stable equilibrium (±1 V, 0.5 V) are included on purpose: the paper's reference "
+        "also 'operates in a transition band of the hysteresis loop'."
+    )
+    for key in (
+        "fig8a_heuristic_compensated",
+        "fig8b_heuristic_uncompensated",
+        "fig9_software_compensated",
+    ):
+        rep.figure(figs[key], caption=CAPTIONS[key])
     rep.section("Tracking (Fig. 10)")
-    rep.table([{"reference": k, "RMSE ours (V)": v["rmse"],
+    rep.table(
+        [
+            {
+                "reference": k,
+                "RMSE ours (V)": v["rmse"],
                 "RMSE ours, reachable part (V)": v["rmse_reachable"],
-                "paper": PAPER["tracking_rmse"][k]} for k, v in res["tracking"].items()])
+                "paper": PAPER["tracking_rmse"][k],
+            }
+            for k, v in res["tracking"].items()
+        ]
+    )
     if res["output_gap"]:
         a, b = res["output_gap"]
-        rep.note(f"The reconstructed circuit has no stable equilibrium with an output between "
-                 f"{a:.2f} V and {b:.2f} V (its S-shaped DC curve jumps across the band). The "
-                 "compensated loop still holds such outputs by switching the circuit between its "
-                 "branches every few samples, which the output stage filters; the second RMSE "
-                 "column leaves those samples out.")
+        rep.note(
+            f"The reconstructed circuit has no stable equilibrium with an output between "
+            f"{a:.2f} V and {b:.2f} V (its S-shaped DC curve jumps across the band). The "
+            "compensated loop still holds such outputs by switching the circuit between its "
+            "branches every few samples, which the output stage filters; the second RMSE "
+            "column leaves those samples out."
+        )
     for key in ("fig10a_tracking_sine", "fig10c_tracking_multi"):
-        rep.figure(figs[key], caption=key)
+        rep.figure(figs[key], caption=CAPTIONS[key])
     return rep
 
 
@@ -620,9 +866,17 @@ def summary_table(metrics: dict[str, Any]) -> str:
     rows = []
     for label, v in metrics["table2"].items():
         pm = PAPER["table2"][label]
-        rows.append({"tuning": label, "rise 2V (s)": v["rise_2v"], "paper": pm["rise_2v"],
-                     "settle 2V (s)": v["settling_2v"], "paper ": pm["settling_2v"],
-                     "SSE 2V (%)": v["sse_2v"], "paper  ": pm["sse_2v"]})
+        rows.append(
+            {
+                "tuning": label,
+                "rise 2V (s)": v["rise_2v"],
+                "paper": pm["rise_2v"],
+                "settle 2V (s)": v["settling_2v"],
+                "paper ": pm["settling_2v"],
+                "SSE 2V (%)": v["sse_2v"],
+                "paper  ": pm["sse_2v"],
+            }
+        )
     head = terminal_table(rows, title="Table 2 (ours beside the paper)")
     sel = metrics["selected_model"]
     lines = [
@@ -631,8 +885,11 @@ def summary_table(metrics: dict[str, Any]) -> str:
         f"(paper {PAPER['narx_validation_nrmse']})",
         f"TF validation nRMSE: {metrics['tf_validation_nrmse']:.4g} (paper "
         f"{PAPER['tf_validation_nrmse']})",
-        "tracking RMSE (V): " + ", ".join(f"{k} {v:.3g} (paper {PAPER['tracking_rmse'][k]})"
-                                          for k, v in metrics["tracking_rmse"].items()),
+        "tracking RMSE (V): "
+        + ", ".join(
+            f"{k} {v:.3g} (paper {PAPER['tracking_rmse'][k]})"
+            for k, v in metrics["tracking_rmse"].items()
+        ),
     ]
     return "\n".join(lines)
 

@@ -56,8 +56,22 @@ def _loop_kernel_for(plant_step: Any, pid_step: Any, inv_step: Any) -> Any:
 
     @njit
     def kernel(
-        plant_params, plant_state, y0, pid_params, pid_state, inv_params, inv_state,
-        reference, noise, u_min, u_max, limit, y, ym, u, v,
+        plant_params,
+        plant_state,
+        y0,
+        pid_params,
+        pid_state,
+        inv_params,
+        inv_state,
+        reference,
+        noise,
+        u_min,
+        u_max,
+        limit,
+        y,
+        ym,
+        u,
+        v,
     ):  # pragma: no cover - compiled
         n = reference.shape[0]
         y[0] = y0
@@ -184,8 +198,22 @@ def closed_loop(
     y, ym, u, v = (np.empty(n) for _ in range(4))
     kernel = _loop_kernel_for(cp.step, cpid.step, inv_step)
     bad = kernel(
-        cp.params, cp.state, float(cp.y0), cpid.params, cpid.state, inv_params, inv_state,
-        r, noise, float(u_min), float(u_max), float(limit), y, ym, u, v,
+        cp.params,
+        cp.state,
+        float(cp.y0),
+        cpid.params,
+        cpid.state,
+        inv_params,
+        inv_state,
+        r,
+        noise,
+        float(u_min),
+        float(u_max),
+        float(limit),
+        y,
+        ym,
+        u,
+        v,
     )
     if bad >= 0:
         raise DivergenceError(f"closed loop diverged at sample {bad}", sample=int(bad))

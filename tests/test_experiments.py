@@ -1,0 +1,110 @@
+"""The paper's pipeline on a short configuration (``hystnarx reproduce``)."""
+
+import json
+import math
+
+import pytest
+
+from hystnarx.experiments import METRIC_KEYS, PAPER, ReproduceConfig, reproduce, summary_table
+
+
+def _numbers(obj, path=""):
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            yield from _numbers(v, f"{path}.{k}")
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            yield from _numbers(v, f"{path}[{i}]")
+    elif isinstance(obj, (int, float)) and not isinstance(obj, bool):
+        yield path, obj
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    metrics = reproduce(out, config=ReproduceConfig.quick(seed=3), progress=False)
+    return out, metrics
+
+
+def test_every_file_is_written(quick_run):
+    out, _ = quick_run
+    assert (out / "report.html").stat().st_size > 10_000
+    assert (out / "metrics.json").is_file()
+    for fig in (
+        "fig6a_validation",
+        "fig6b_loops",
+        "bounding_structure",
+        "fig7a_hysteresis",
+        "fig7b_compensated",
+        "fig8a_heuristic_compensated",
+        "fig8b_heuristic_uncompensated",
+        "fig9_software_compensated",
+        "fig10a_tracking_sine",
+        "fig10c_tracking_multi",
+    ):
+        assert (out / f"{fig}.png").stat().st_size > 1000, fig
+        assert (out / f"{fig}.svg").stat().st_size > 1000, fig
+    models = sorted(out.glob("model_*.json"))
+    assert len(models) == 3
+    from hystnarx.model import PolynomialNARX
+
+    for p in models:
+        PolynomialNARX.load(p)
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_metrics_are_finite_and_documented(quick_run):
+    out, metrics = quick_run
+    on_disk = json.loads((out / "metrics.json").read_text())
+    assert on_disk == json.loads(json.dumps(metrics))
+    for key in ("narx_validation_nrmse", "tf_validation_nrmse", "table2", "tracking_rmse"):
+        assert key in on_disk
+    assert set(on_disk) <= set(METRIC_KEYS)
+    numbers = list(_numbers(on_disk))
+    assert len(numbers) > 50
+    for path, v in numbers:
+        assert math.isfinite(v), path
+    assert set(on_disk["table2"]) == set(PAPER["table2"])
+    for row in on_disk["table2"].values():
+        assert set(row) == {
+            "rise_2v",
+            "rise_mean",
+            "settling_2v",
+            "settling_mean",
+            "sse_2v",
+            "sse_mean",
+        }
+    assert set(on_disk["tracking_rmse"]) == {"sine", "multi"}
+
+
+def test_compensation_beats_no_compensation(quick_run):
+    _, m = quick_run
+    comp = m["table2"]["heuristic, compensated"]
+    raw = m["table2"]["heuristic, no compensation"]
+    assert comp["sse_mean"] < 0.5 * raw["sse_mean"]
+    assert comp["settling_mean"] < raw["settling_mean"]
+    # the selected model is the one with the best validation nRMSE and fits the circuit well
+    best = m["narx_validation_nrmse"][m["selected_model"]]
+    assert best == min(v for v in m["narx_validation_nrmse"].values() if v is not None)
+    assert best < 0.3
+
+
+def test_same_seed_same_metrics(quick_run, tmp_path):
+    out, _ = quick_run
+    reproduce(tmp_path, config=ReproduceConfig.quick(seed=3), progress=False)
+    assert (tmp_path / "metrics.json").read_bytes() == (out / "metrics.json").read_bytes()
+
+
+def test_summary_table_mentions_paper_values(quick_run):
+    _, m = quick_run
+    text = summary_table(m)
+    assert "0.1263" in text and "software, compensated" in text
+
+
+def test_bad_configuration():
+    from hystnarx.errors import InputError
+
+    with pytest.raises(InputError, match="preset"):
+        reproduce("unused", config=ReproduceConfig(preset="nope"), progress=False)
+    with pytest.raises(InputError, match="out_dir"):
+        reproduce("/nonexistent-folder/x", config=ReproduceConfig.quick(), progress=False)
