@@ -74,24 +74,28 @@ def circuit_model(daq_circuit):
 # --------------------------------------------------------------------------- equivalence
 
 
-@pytest.mark.parametrize("compensated", [False, True])
+@pytest.mark.parametrize("compensated", [None, "reference", "measured"])
 @pytest.mark.parametrize("make_model", [paper_model, textbook_model])
 def test_batch_equals_python_loop_on_narx_plant(make_model, compensated):
+    """Compensated with either output source: "measured" reads the noisy y the PID saw."""
     model = make_model()
     plant = model.as_plant()
     r = steps_reference(400, [2.0, -1.0, 0.5, 3.0])
     kw = {"u_min": -10.0, "u_max": 10.0}
-    comp = InverseCompensator(model, **kw) if compensated else None
+    if compensated:
+        kw_c = {**kw, "output_source": compensated}
+        comp, comp2 = InverseCompensator(model, **kw_c), InverseCompensator(model, **kw_c)
+    else:
+        comp = comp2 = None
     res = closed_loop(plant, r, pid=PID(0.5, 0.2, dt=1.0), compensator=comp,
                       noise_rms=0.01, seed=5, **kw)
     noise = res.y_measured - res.y
-    comp2 = InverseCompensator(model, **kw) if compensated else None
     y, ym, u, v = python_loop(plant, r, PID(0.5, 0.2, dt=1.0), comp2, noise=noise, **kw)
     np.testing.assert_allclose(res.y, y, rtol=0, atol=1e-12)
     np.testing.assert_allclose(res.y_measured, ym, rtol=0, atol=1e-12)
     np.testing.assert_allclose(res.u, u, rtol=0, atol=1e-12)
     np.testing.assert_allclose(res.v, v, rtol=0, atol=1e-12)
-    assert res.compensated is compensated
+    assert res.compensated is (compensated is not None)
     np.testing.assert_array_equal(res.reference, r)
     np.testing.assert_allclose(res.t, np.arange(r.size) / plant.fs)
     # the loop did something: the output moved with the reference
@@ -108,7 +112,7 @@ def test_batch_equals_python_loop_on_daq_circuit(daq_circuit, circuit_model, com
     comp = InverseCompensator(circuit_model, **kw) if compensated else None
     res = closed_loop(daq_circuit, r, pid=PID(*pid_args, dt=1.0), compensator=comp, **kw)
     comp2 = InverseCompensator(circuit_model, **kw) if compensated else None
-    y, ym, u, v = python_loop(daq_circuit, r, PID(*pid_args, dt=1.0), comp2, **kw)
+    y, _ym, u, v = python_loop(daq_circuit, r, PID(*pid_args, dt=1.0), comp2, **kw)
     np.testing.assert_allclose(res.y, y, rtol=0, atol=1e-12)
     np.testing.assert_allclose(res.u, u, rtol=0, atol=1e-12)
     np.testing.assert_allclose(res.v, v, rtol=0, atol=1e-12)
@@ -222,6 +226,9 @@ def test_divergence_raises_with_sample_index():
         ({"reference": [1.0, np.nan, 1.0]}, "reference"),
         ({"reference": [1.0]}, "reference"),
         ({"reference": [1.0, np.inf]}, "reference"),
+        ({"limit": 0.0}, "limit"),
+        ({"limit": np.nan}, "limit"),
+        ({"seed": -1}, "seed"),
     ],
 )
 def test_bad_input_raises_input_error(kwargs, argument):

@@ -177,13 +177,29 @@ def closed_loop(
         Output magnitude counted as divergence (raises :class:`DivergenceError`).
     u_rest : float
         The plant input that holds the initial state (0 for plants at rest).
+
+    Returns
+    -------
+    LoopResult
+
+    Raises
+    ------
+    InputError
+        Reference non-finite or shorter than 2 samples, ``noise_rms < 0``,
+        ``u_min ≥ u_max``, ``limit ≤ 0`` or an invalid ``seed``.
+    DivergenceError
+        ``|y_k| > limit`` (or non-finite) at some sample; ``sample`` is that ``k``.
     """
     r = as_signal(reference, "reference", min_length=2)
     noise_rms = check_scalar(noise_rms, "noise_rms", nonnegative=True)
     if not u_min < u_max:
         raise InputError("u_min", f"must be below u_max ({u_min} ≥ {u_max})")
+    if (isinstance(limit, bool) or not isinstance(limit, (int, float, np.integer, np.floating))
+            or not limit > 0):
+        raise InputError("limit", f"must be a number > 0 (inf allowed), got {limit!r}")
+    rng = make_rng(seed)  # validates the seed even without noise
     n = r.shape[0]
-    noise = make_rng(seed).standard_normal(n) * noise_rms if noise_rms > 0 else np.zeros(n)
+    noise = rng.standard_normal(n) * noise_rms if noise_rms > 0 else np.zeros(n)
     cp = plant.compiled()
     y0 = float(cp.y0)
     first = y0 if compensator is not None else check_scalar(u_rest, "u_rest")
