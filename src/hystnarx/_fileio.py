@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-from .errors import InputError
+from .errors import InputError, ModelFileError
 
 
 def _umask() -> int:
@@ -66,3 +66,23 @@ def atomic_write_text(path: str | os.PathLike, text: str, *, name: str = "output
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     with atomic_write(path, "w", name=name) as fh:
         fh.write(text)
+
+
+def read_json(path: str | os.PathLike) -> object:
+    """Parse a JSON file; a missing, unreadable or truncated file raises ``ModelFileError``."""
+    import json
+
+    p = os.fspath(path)
+    try:
+        with open(p, encoding="utf-8") as fh:
+            text = fh.read()
+    except FileNotFoundError:
+        raise ModelFileError(f"{p}: no such file") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise ModelFileError(f"{p}: cannot read ({type(exc).__name__})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ModelFileError(
+            f"{p}: not valid JSON (truncated or corrupt?) at line {exc.lineno}"
+        ) from None

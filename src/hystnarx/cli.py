@@ -832,20 +832,10 @@ def _run_tf_identify(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
 
 
 def _load_tf(path: str) -> Any:
+    from ._fileio import read_json
     from .control.tf import TransferFunction
 
-    try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
-    except FileNotFoundError:
-        raise ModelFileError(f"{path}: no such file") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise ModelFileError(f"{path}: cannot read ({type(exc).__name__})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ModelFileError(f"{path}: not valid JSON (truncated or corrupt?) at line "
-                             f"{exc.lineno}") from None
+    data = read_json(path)
     if isinstance(data, dict) and data.get("format") == TF_FORMAT:
         if data.get("schema_version") != TF_SCHEMA_VERSION:
             raise ModelFileError(f"{path}: schema version {data.get('schema_version')!r} is not "

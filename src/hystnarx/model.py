@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import __version__
-from ._fileio import atomic_write_text
+from ._fileio import atomic_write_text, read_json
 from ._kernels import (
     TermTable,
     free_run_kernel,
@@ -440,19 +440,7 @@ class PolynomialNARX:
             Missing, truncated or malformed file, or an unsupported schema version.
         """
         p = os.fspath(path)
-        try:
-            with open(p, encoding="utf-8") as fh:
-                text = fh.read()
-        except FileNotFoundError:
-            raise ModelFileError(f"{p}: no such file") from None
-        except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-            raise ModelFileError(f"{p}: cannot read ({exc.__class__.__name__})") from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ModelFileError(
-                f"{p}: not valid JSON (truncated or corrupt?) at line {exc.lineno}"
-            ) from None
+        data = read_json(p)
         return cls.from_dict(data, source=p)
 
     def __eq__(self, other: object) -> bool:
