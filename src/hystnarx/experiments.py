@@ -262,7 +262,14 @@ def _steps(cfg: ReproduceConfig, y_rest: float) -> tuple[np.ndarray, list[int]]:
 def _step_metrics(res: LoopResult, starts: list[int], hold: int) -> dict[str, float]:
     rise, settle, sse = [], [], []
     for s in starts:
-        info = res.step_info(start=s, stop=s + hold)
+        try:
+            info = res.step_info(start=s, stop=s + hold)
+        except InputError:  # the output did not move at all: no step to characterise
+            ref = float(res.reference[s + hold - 1])
+            rise.append(np.nan)
+            settle.append(np.nan)
+            sse.append(100.0 * abs(ref - float(res.y[s + hold - 1])) / abs(ref))
+            continue
         rise.append(info.rise_time)
         settle.append(info.settling_time)
         sse.append(info.steady_state_error)

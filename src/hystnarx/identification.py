@@ -200,28 +200,37 @@ def prune(
     """Backward elimination after FROLS: drop terms while the criterion does not get worse.
 
     The increase of the residual sum of squares when column j is removed is
-    ``θ_j² / [(ΨᵀΨ)⁻¹]_jj``, computed from one QR factorisation per pass.
+    ``θ_j² / [(ΨᵀΨ)⁻¹]_jj``. Ψ is factorised once (Ψ = QR); removing a column only
+    re-triangularises the small R, so a pass costs O(k³) plus one O(Nk) residual.
     """
     cols = list(columns)
     n = psi.shape[0]
     yy = float(y @ y) or np.finfo(float).eps
     floor = _VAR_FLOOR * yy / n
-    while len(cols) > 1:
-        A = psi[:, cols]
-        norms = np.linalg.norm(A, axis=0)
-        Q, R = np.linalg.qr(A / norms)
-        theta = scipy.linalg.solve_triangular(R, Q.T @ y)
-        rss = float(np.sum((y - (A / norms) @ theta) ** 2))
-        Rinv = scipy.linalg.solve_triangular(R, np.eye(len(cols)))
+    A = psi[:, cols]
+    norms = np.linalg.norm(A, axis=0)
+    norms[norms == 0] = 1.0
+    Q, R = np.linalg.qr(A / norms)
+    qy = Q.T @ y
+    keep = list(range(len(cols)))
+    while len(keep) > 1:
+        Rk, qk = R, qy
+        if len(keep) < R.shape[1]:
+            Q2, Rk = np.linalg.qr(R[:, keep])
+            qk = Q2.T @ qy
+        theta = scipy.linalg.solve_triangular(Rk, qk)
+        resid = y - (A[:, keep] / norms[keep]) @ theta
+        rss = float(resid @ resid)
+        Rinv = scipy.linalg.solve_triangular(Rk, np.eye(len(keep)))
         delta = theta**2 / np.einsum("ij,ij->i", Rinv, Rinv)
-        k = len(cols)
+        k = len(keep)
         now = _criterion(criterion, n, np.array([k]), np.array([rss / (n - 1)]), floor)[0]
         without = _criterion(criterion, n, np.full(k, k - 1), (rss + delta) / (n - 1), floor)
         j = int(np.argmin(without))
         if without[j] > now:
             break
-        del cols[j]
-    return cols
+        del keep[j]
+    return [cols[i] for i in keep]
 
 
 @njit(cache=True)

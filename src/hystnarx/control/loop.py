@@ -41,6 +41,20 @@ def _pass_through(params, state, v, y):  # pragma: no cover - compiled
     return v
 
 
+def _limits(u_min: Any, u_max: Any) -> tuple[float, float]:
+    """Actuator limits as floats (±inf allowed), ``u_min < u_max``."""
+    out = []
+    for name, v in (("u_min", u_min), ("u_max", u_max)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise InputError(name, f"must be a number, got {type(v).__name__}")
+        if math.isnan(v):
+            raise InputError(name, "must not be NaN")
+        out.append(float(v))
+    if not out[0] < out[1]:
+        raise InputError("u_min", f"must be below u_max ({out[0]} ≥ {out[1]})")
+    return out[0], out[1]
+
+
 _LOOP_KERNELS: dict[tuple[Any, Any, Any], Any] = {}
 
 
@@ -192,8 +206,7 @@ def closed_loop(
     """
     r = as_signal(reference, "reference", min_length=2)
     noise_rms = check_scalar(noise_rms, "noise_rms", nonnegative=True)
-    if not u_min < u_max:
-        raise InputError("u_min", f"must be below u_max ({u_min} ≥ {u_max})")
+    u_min, u_max = _limits(u_min, u_max)
     if (isinstance(limit, bool) or not isinstance(limit, (int, float, np.integer, np.floating))
             or not limit > 0):
         raise InputError("limit", f"must be a number > 0 (inf allowed), got {limit!r}")
@@ -285,8 +298,7 @@ class LoopController:
         u_min: float = -np.inf,
         u_max: float = np.inf,
     ) -> None:
-        if not u_min < u_max:
-            raise InputError("u_min", f"must be below u_max ({u_min} ≥ {u_max})")
+        u_min, u_max = _limits(u_min, u_max)
         self.pid = pid
         self.compensator = compensator
         self.u_min = float(u_min)
