@@ -11,7 +11,7 @@ def test_readme_python_example_runs(tmp_path, monkeypatch):
     assert blocks, "README has no python example"
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
-    exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102
+    exec(compile(blocks[0], "README.md", "exec"), namespace)
     assert (tmp_path / "model.json").is_file()
     assert namespace["u_ff"].shape == (4000,)
     assert namespace["model"].n_terms >= 3
