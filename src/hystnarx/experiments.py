@@ -33,7 +33,7 @@ from .analysis import bounding_structure, hysteresis_check, stability_interval
 from .control import PID, identify_tf, simc, tune_pid, validate_tf
 from .control.loop import LoopResult, closed_loop
 from .control.tf import TransferFunction
-from .errors import ConvergenceError, DivergenceError, HystnarxError, InputError
+from .errors import ConvergenceError, HystnarxError, InputError
 from .identification import identify
 from .inverse import InverseCompensator, derive_inverse
 from .metrics import nrmse
@@ -902,4 +902,3 @@ def summary_table(metrics: dict[str, Any]) -> str:
 
 
 __all__ = ["METRIC_KEYS", "PAPER", "ReproduceConfig", "reproduce", "run", "summary_table"]
-_ = DivergenceError  # re-exported for callers catching loop failures

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -530,8 +530,3 @@ def paper_model() -> PolynomialNARX:
 def textbook_model() -> PolynomialNARX:
     """``y_k = 0.8 y_{k−1} + 0.4 sign(Δx_{k−1}) + 0.2 x_{k−1}`` (READING §2): ȳ = x̄ ± 2."""
     return PolynomialNARX(["y[k-1]", "sign(dx1[k-1])", "x1[k-1]"], [0.8, 0.4, 0.2])
-
-
-def models_equal_terms(a: Iterable[Term], b: Iterable[Term]) -> bool:
-    """Whether two term collections hold the same terms, in any order."""
-    return set(a) == set(b)
