@@ -219,7 +219,7 @@ def test_loop_on_builtin_plant(tmp_path: Path, capsys) -> None:
                  "-q"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["compensated"] is True and res["n_samples"] == 400
-    assert res["gains"] == {"kp": 3.27, "ki": 0.35, "kd": 7.69, "tf": 1.0,
+    assert res["gains"] == {"kp": 0.3, "ki": 0.6, "kd": 0.0, "tf": 1.0,
                             "time_unit": "samples"}
     rec = load_record(out)
     assert rec.names == ["time", "reference", "y", "y_measured", "u", "v"] and rec.fs == FS

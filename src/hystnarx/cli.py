@@ -991,7 +991,10 @@ def _run_plants(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
 FS_DEFAULT = 800.0
 _LOOP_PLANTS = ("circuit:paper-dynamics", "circuit:table1", "model:eq13", "model:textbook")
 #: Table 2's software-tuned gains (read in sample time, READING §4).
-_TABLE2_GAINS = (3.27, 0.35, 7.69)
+# Default PI in sample time: the margin-tuned design `hystnarx reproduce` reaches on the
+# built-in circuit (Kp 0.31, Ki 0.69); the paper's Table 2 gains (3.27, 0.35, 7.69) belong to
+# its own circuit and destabilise ours. `hystnarx tune -o gains.json` designs for a given TF.
+_DEFAULT_GAINS = (0.3, 0.6, 0.0)
 
 
 def _configure_loop(p: argparse.ArgumentParser) -> None:
@@ -1005,9 +1008,9 @@ def _configure_loop(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sign-mode", choices=("consistent", "previous"), default="consistent",
                    help="sign resolution of the inverse (consistent)")
     p.add_argument("--gains", metavar="GAINS.json", help="gains file from 'hystnarx tune -o'")
-    p.add_argument("--kp", type=float, help="proportional gain (default Table 2: 3.27)")
-    p.add_argument("--ki", type=float, help="integral gain (default Table 2: 0.35)")
-    p.add_argument("--kd", type=float, help="derivative gain (default Table 2: 7.69)")
+    p.add_argument("--kp", type=float, help="proportional gain (default 0.3, sample time)")
+    p.add_argument("--ki", type=float, help="integral gain (default 0.6 per sample)")
+    p.add_argument("--kd", type=float, help="derivative gain (default 0)")
     p.add_argument("--tf", type=float, default=None,
                    help="derivative filter time constant (default: the gains file's, else 1)")
     p.add_argument("--gains-unit", choices=("samples", "s"), default="samples",
@@ -1073,7 +1076,7 @@ def _loop_gains(args: argparse.Namespace, fs: float) -> tuple[float, float, floa
                                  f"'{PROG} tune -o'") from None
     else:
         kp, ki, kd = (d if v is None else v for v, d in
-                      zip((args.kp, args.ki, args.kd), _TABLE2_GAINS))
+                      zip((args.kp, args.ki, args.kd), _DEFAULT_GAINS))
     if unit not in ("samples", "s"):
         raise ModelFileError(f"{args.gains}: unknown time unit {unit!r}")
     if tf is None or (tf == 0.0 and kd > 0):
