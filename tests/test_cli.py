@@ -184,7 +184,7 @@ def test_tf_identify_and_tune(tmp_path: Path, capsys) -> None:
     assert main(["tf-identify", str(tmp_path / "comp.csv"), "--input", "r", "--output", "y",
                  "--time-unit", "samples", "-o", str(tf_file), "--json", "-q"]) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["nrmse"] < 0.05
+    assert res["nrmse"] < 1e-6
     np.testing.assert_allclose(res["transfer_function"]["den"], [1, 0.142, 0.05544], rtol=1e-3)
     np.testing.assert_allclose(res["transfer_function"]["num"], [0.01592, 0.05524], rtol=1e-3)
 

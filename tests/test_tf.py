@@ -219,3 +219,14 @@ def test_nrmse_eq8():
     assert nrmse(y, np.full(4, y.mean())) == pytest.approx(1.0)
     with pytest.raises(InputError, match="constant"):
         nrmse(np.ones(4), np.zeros(4))
+
+
+def test_fitted_initial_state_is_exact_on_noise_free_data():
+    """initial="fit" must not be worse than the true (zero) initial state (regression)."""
+    from hystnarx.signals import filtered_noise
+
+    H = TransferFunction([0.01592, 0.05524], [1, 0.142, 0.05544], time_unit="samples", fs=800)
+    u = filtered_noise(2000, fs=800, cutoff=20, seed=5)
+    y = H.simulate(u)
+    res = identify_tf(u, y, fs=800, order=(2, 1), time_unit="samples", initial="fit")
+    assert res.nrmse_ < 1e-9

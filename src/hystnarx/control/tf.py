@@ -586,6 +586,22 @@ def _sim_samples(num, den, delay, u, initial, zi_free=None):
     return scipy.signal.lfilter(b, a, u, zi=zi)[0], zi
 
 
+def _free_response_lstsq(num, den, delay, u, y):
+    """The free-response coefficients of ``initial="fit"`` given num/den: linear least squares."""
+    n = len(den) - 1
+    forced, _ = _sim_samples(num, den, delay, u, "fit", np.zeros(n))
+    basis = []
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = 1.0
+        yi, _ = _sim_samples(num, den, delay, u, "fit", e)
+        basis.append(yi - forced)
+    if not basis:
+        return np.zeros(0)
+    z, *_ = np.linalg.lstsq(np.column_stack(basis), y - forced, rcond=None)
+    return z
+
+
 def _arx_start(u, y, n, nk):
     """Equation-error fit, poles mapped to continuous time, numerator by linear LS."""
     N = y.size
@@ -783,7 +799,8 @@ def identify_tf(
         success, nfev = bool(sol.success), int(sol.nfev)
         if np.sum(sol.fun**2) > np.sum((y - y0sim) ** 2):
             num, den, dly = num0, den0, d_s  # never worse than the start
-            z = None
+        if initial == "fit":
+            z = _free_response_lstsq(num, den, dly, u, y)
         ys, zi = _sim_samples(num, den, dly, u, initial, z)
     else:
         ys = y0sim
