@@ -453,3 +453,21 @@ def test_unexpected_error_exit_1_and_debug(monkeypatch, capsys) -> None:
                    "(run with --debug for the traceback)\n")
     with pytest.raises(RuntimeError, match="a bug"):
         main(["plants", "--debug"])
+
+
+def test_import_sysidentpy_codes(tmp_path: Path, capsys) -> None:
+    codes = np.array([[1001, 0], [2001, 1001], [3001, 0]])
+    theta = np.array([[0.5], [0.1], [0.9]])
+    np.savez(tmp_path / "sip.npz", final_model=codes, theta=theta)
+    out = tmp_path / "model.json"
+    assert main(["import-sysidentpy", str(tmp_path / "sip.npz"), "--input-signals",
+                 "2=sign(dx1)", "-o", str(out), "--json", "-q"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["terms"] == ["y[k-1]", "y[k-1]*x1[k-1]", "sign(dx1[k-1])"]
+    model = PolynomialNARX.load(out)
+    assert model.coefficient("sign(dx1[k-1])") == 0.9 and model.n_inputs == 1
+    (tmp_path / "bad.json").write_text('{"theta": [1.0]}')
+    code = main(["import-sysidentpy", str(tmp_path / "bad.json"), "-o", str(tmp_path / "m2.json")])
+    err = capsys.readouterr().err
+    assert code == 2 and "missing final_model" in err and "Traceback" not in err
+    assert not (tmp_path / "m2.json").exists()

@@ -657,6 +657,65 @@ def _run_invert(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
             "equation": text, "latex": latex}
 
 
+def _configure_import_sysidentpy(p: argparse.ArgumentParser) -> None:
+    p.add_argument("codes", help="NPZ or JSON file holding SysIdentPy's final_model codes and "
+                                 "theta (e.g. np.savez(f, final_model=m.final_model, "
+                                 "theta=m.theta))")
+    p.add_argument("--input-signals", metavar="J=SIGNAL[,J=SIGNAL...]",
+                   help="re-read SysIdentPy input J as a derived signal, e.g. '2=sign(dx1)'")
+    p.add_argument("-o", "--out", metavar="MODEL.json", required=True, help="model file to write")
+
+
+def _read_sysidentpy_codes(path: str) -> tuple[Any, Any]:
+    import numpy as np
+
+    from ._fileio import read_json
+
+    if path.lower().endswith(".json"):
+        data = read_json(path)
+        if not isinstance(data, dict):
+            raise ModelFileError(f"{path}: expected a JSON object with final_model and theta")
+    else:
+        try:
+            with np.load(path) as npz:
+                data = {k: npz[k] for k in npz.files}
+        except FileNotFoundError:
+            raise ModelFileError(f"{path}: no such file") from None
+        except (OSError, ValueError) as exc:
+            raise ModelFileError(f"{path}: not an NPZ file ({exc})") from None
+    missing = [k for k in ("final_model", "theta") if k not in data]
+    if missing:
+        raise ModelFileError(f"{path}: missing {', '.join(missing)} (has {', '.join(data)})")
+    return data["final_model"], data["theta"]
+
+
+@_command(
+    "import-sysidentpy",
+    help="convert a fitted SysIdentPy model (code matrix + coefficients) to a model file",
+    example="hystnarx import-sysidentpy sip.npz --input-signals 2=sign(dx1) -o model.json\n"
+            "  # sip.npz from a fitted SysIdentPy model m: "
+            "np.savez('sip.npz', final_model=m.final_model, theta=m.theta)",
+    configure=_configure_import_sysidentpy,
+)
+def _run_import_sysidentpy(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
+    from .interop import from_sysidentpy
+
+    out = _check_out(args.out, "-o")
+    codes, theta = _read_sysidentpy_codes(args.codes)
+    mapping = {}
+    for item in _split_list(args.input_signals, "--input-signals") if args.input_signals else []:
+        key, sep, sig = item.partition("=")
+        if not sep or not key.strip().isdigit():
+            raise InputError("--input-signals", f"{item!r} is not J=SIGNAL")
+        mapping[int(key)] = sig.strip()
+    model = from_sysidentpy(codes, theta, input_signals=mapping)
+    model.save(out)
+    ui.say(model.summary())
+    ui.say(f"model written to {out}")
+    return {"command": "import-sysidentpy", "n_terms": model.n_terms,
+            "terms": [str(t) for t in model.terms], "output_file": str(out)}
+
+
 def _configure_compensate(p: argparse.ArgumentParser) -> None:
     p.add_argument("model", help="model file")
     p.add_argument("reference", help="file with the reference y_ref to track")
