@@ -45,7 +45,7 @@ def test_every_file_is_written(quick_run):
         assert (out / f"{fig}.png").stat().st_size > 1000, fig
         assert (out / f"{fig}.svg").stat().st_size > 1000, fig
     models = sorted(out.glob("model_*.json"))
-    assert len(models) == 3
+    assert len(models) == 4
     from hystnarx.model import PolynomialNARX
 
     for p in models:

@@ -37,6 +37,7 @@ from .errors import ConvergenceError, HystnarxError, InputError
 from .identification import identify
 from .inverse import InverseCompensator, derive_inverse
 from .metrics import nrmse
+from .refine import refine_free_run
 from .model import PolynomialNARX
 from .plants.circuit import PRESETS, HystereticCircuit
 from .plants.daq import DAQ
@@ -206,7 +207,8 @@ def _validation(model: PolynomialNARX, u: np.ndarray, y: np.ndarray) -> tuple[fl
 
 
 def identify_models(data: dict[str, np.ndarray]) -> dict[str, dict[str, Any]]:
-    """The paper's cluster structure by least squares, and automatic FROLS selections."""
+    """The paper's cluster structure (by least squares, and refined on the free-run error)
+    and automatic FROLS selections, each with its free-run validation nRMSE."""
     u, y = data["u_id"], data["y_id"]
     specs = {
         "paper clusters (eq. 13 structure), LS": dict(clusters=PAPER_CLUSTERS, selection="none"),
@@ -222,6 +224,12 @@ def identify_models(data: dict[str, np.ndarray]) -> dict[str, dict[str, Any]]:
         model = identify(u, y, **opts)
         score, y_sim = _validation(model, data["u_val"], data["y_val"])
         out[name] = {"model": model, "nrmse": score, "y_sim": y_sim}
+        if name.startswith("paper clusters"):
+            # the same structure fitted for simulation (output error) rather than one step
+            refined, _ = refine_free_run(model, u, y, max_nfev=50)
+            score, y_sim = _validation(refined, data["u_val"], data["y_val"])
+            out["paper clusters, LS + free-run refinement"] = {
+                "model": refined, "nrmse": score, "y_sim": y_sim}
     return out
 
 
@@ -724,7 +732,10 @@ def _report(res: dict[str, Any], metrics: dict[str, Any], figs: dict[str, Path])
     paper_nr = next(iter(res["models"].values()))["nrmse"]
     if not np.isfinite(paper_nr) or paper_nr > 2 * PAPER["narx_validation_nrmse"]:
         rep.note(
-            "The paper's structure (first order, unit lags) cannot follow the reconstructed "
+            "Fitted one step ahead by least squares (the paper's eq. 7), the paper's structure "
+            "(first order, unit lags) free-runs poorly on the reconstructed circuit; fitted on "
+            "the free-run error instead (hystnarx.refine_free_run) it does much better. Either "
+            "way, first order with unit lags cannot follow the reconstructed "
             "circuit: its jumps between branches and the output stage's ringing need lag-2 "
             "terms and sign(x) regressors, which automatic selection finds."
         )
@@ -861,7 +872,8 @@ def reproduce(
             metrics = metrics_of(res)
             figs = _figures(res, out)
             for name, v in res["models"].items():
-                slug = "".join(c if c.isalnum() else "_" for c in name).strip("_")[:40]
+                slug = "".join(c if c.isascii() and c.isalnum() else "_" for c in name)
+                slug = "_".join(filter(None, slug.split("_")))[:48]
                 v["model"].save(out / f"model_{slug}.json")
             write_metrics_json(out / "metrics.json", metrics)
             _report(res, metrics, figs).write(out / "report.html")
