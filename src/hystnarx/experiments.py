@@ -109,7 +109,7 @@ METRIC_KEYS = {
     "table2": "per tuning × compensation: rise, settling (s) and steady-state error (%) "
     "at the 2 V step and averaged over all steps",
     "tracking_rmse": "closed-loop RMSE (V) on the two Fig. 10 references",
-    "tracking_rmse_reachable": "the same restricted to reference values the circuit can hold",
+    "tracking_rmse_reachable": "the same, leaving out reference values inside output_gap",
     "output_gap": "the band of outputs (V) with no stable equilibrium of the reconstruction",
 }
 
