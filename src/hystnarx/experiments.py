@@ -37,10 +37,10 @@ from .errors import ConvergenceError, HystnarxError, InputError
 from .identification import identify
 from .inverse import InverseCompensator, derive_inverse
 from .metrics import nrmse
-from .refine import refine_free_run
 from .model import PolynomialNARX
 from .plants.circuit import PRESETS, HystereticCircuit
 from .plants.daq import DAQ
+from .refine import refine_free_run
 from .report import Report, terminal_table, write_metrics_json
 from .signals import filtered_noise, paper_reference, staircase, triangle
 
