@@ -102,6 +102,7 @@ METRIC_KEYS = {
     "stability_interval": "eq. 15 intervals of the free variable sign(Δy), per regime",
     "lemma7": "verdict of the sufficient condition and the simulated loop area",
     "compensation_rmse": "open-loop tracking RMSE of inverse + plant, per sign mode (V)",
+    "compensation_rmse_paper_structure": "the same with the better paper-clusters model",
     "tf": "numerator/denominator of the compensated system's transfer function (samples)",
     "tf_validation_nrmse": "nRMSE of that transfer function on a validation record",
     "gains": "PID gains per tuning (sample-time units: Ki per sample, Kd in samples)",
@@ -248,9 +249,11 @@ def _interval_dict(model: PolynomialNARX) -> dict[str, list[float]] | None:
     return out
 
 
-def _compensation_reference(cfg: ReproduceConfig, n: int) -> np.ndarray:
+def _compensation_reference(cfg: ReproduceConfig, n: int) -> tuple[np.ndarray, int]:
+    """A 3 ± 1 V, 1 Hz sine after a pre-roll at 3 V (from rest); returns it and the pre-roll."""
+    pre = _n(cfg, PREROLL_S)
     t = np.arange(n) / cfg.fs
-    return 3.0 + 1.0 * np.sin(2 * np.pi * 1.0 * t)
+    return np.concatenate([np.full(pre, 3.0), 3.0 + 1.0 * np.sin(2 * np.pi * 1.0 * t)]), pre
 
 
 def _compensator(model: PolynomialNARX, cfg: ReproduceConfig, mode: str) -> InverseCompensator:
@@ -404,17 +407,28 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
     with p.step("deriving the inverse and compensating (both sign modes)"):
         plant = make_plant(cfg, 3)
         n = _n(cfg, 3.0)
-        r = _compensation_reference(cfg, n)
+        r, pre = _compensation_reference(cfg, n)
         res["law"] = derive_inverse(model, 1)
         comp_runs = {}
         for mode in ("consistent", "previous"):
             u = _compensator(model, cfg, mode).compensate(r)
             y = plant.simulate(u)
             comp_runs[mode] = {
-                "u": u,
-                "y": y,
-                "rmse": float(np.sqrt(np.mean((y[5:] - r[5:]) ** 2))),
+                "u": u[pre:],
+                "y": y[pre:],
+                "rmse": float(np.sqrt(np.mean((y[pre:] - r[pre:]) ** 2))),
             }
+        # the sign modes differ only when sign(Δx1) enters at the solved lag, as in the paper's
+        # structure: compensate with the better paper-clusters model too
+        paper_best = min((k for k in models if k.startswith("paper clusters")),
+                         key=lambda k: models[k]["nrmse"])
+        res["paper_structure_model"] = paper_best
+        paper_rmse = {}
+        for mode in ("consistent", "previous"):
+            y = plant.simulate(_compensator(models[paper_best]["model"], cfg, mode).compensate(r))
+            paper_rmse[mode] = float(np.sqrt(np.mean((y[pre:] - r[pre:]) ** 2)))
+        res["compensation_paper_structure"] = paper_rmse
+        r = r[pre:]
         tri = triangle(fs=cfg.fs, duration=3.0, frequency=1.0, amplitude=float(max(abs(lo), hi)))
         comp_runs["open"] = {"u": tri, "y": plant.simulate(tri)}
         res["compensation"] = {"reference": r, **comp_runs}
@@ -530,6 +544,7 @@ def metrics_of(res: dict[str, Any]) -> dict[str, Any]:
         "compensation_rmse": {
             k: res["compensation"][k]["rmse"] for k in ("consistent", "previous")
         },
+        "compensation_rmse_paper_structure": res["compensation_paper_structure"],
         "tf": {
             "num": [float(v) for v in res["tf"].num],
             "den": [float(v) for v in res["tf"].den],
@@ -571,7 +586,8 @@ def _figures(res: dict[str, Any], out: Path) -> dict[str, Path]:
     fs = cfg["fs"]
     data = res["data"]
     sel = res["models"][res["selected_model"]]
-    paper_m = res["models"][next(iter(res["models"]))]
+    paper_m = min((v for k, v in res["models"].items() if k.startswith("paper clusters")),
+                  key=lambda v: v["nrmse"])
     n = min(len(data["y_val"]), round(4 * fs))
     t = np.arange(n) / fs
 
@@ -630,7 +646,7 @@ def _figures(res: dict[str, Any], out: Path) -> dict[str, Path]:
         "fig7b_compensated",
         plotting.xy_loops(
             {
-                f"sign mode {m}": (comp["reference"][5:], comp[m]["y"][5:])
+                f"sign mode {m}": (comp["reference"], comp[m]["y"])
                 for m in ("consistent", "previous")
             },
             xlabel="reference y_ref (V)",
@@ -685,14 +701,15 @@ def _figures(res: dict[str, Any], out: Path) -> dict[str, Path]:
 
 CAPTIONS = {
     "fig6a_validation": "Free-run simulation of the selected model on the validation record "
-    "(first 4 s) against the circuit; the paper-clusters model is drawn when its nRMSE < 1.",
+    "(first 4 s) against the circuit; the better paper-clusters model is drawn when its nRMSE < 1.",
     "fig6b_loops": "Input–output loops of the circuit and of the model's free run.",
     "bounding_structure": "Stable loading and unloading equilibria of the selected model "
     "(bounding structure H, Def. 6) with the circuit's validation loops.",
     "fig7a_hysteresis": "The circuit driven directly by a 1 Hz triangle: the hysteresis to "
     "compensate.",
-    "fig7b_compensated": "Inverse + circuit driven by a 3 ± 1 V, 1 Hz reference, in both sign "
-    "modes: output against reference (a line of slope 1 is perfect compensation).",
+    "fig7b_compensated": "Inverse + circuit driven by a 3 ± 1 V, 1 Hz reference (after a 0.5 s "
+    "pre-roll at 3 V), in both sign modes: output against reference (a line of slope 1 is "
+    "perfect compensation).",
     "fig8a_heuristic_compensated": "Steps with the heuristic (SIMC) PI and the inverse.",
     "fig8b_heuristic_uncompensated": "The same PI without the inverse: the loop limit-cycles on "
     "the circuit's branch jumps.",
@@ -766,10 +783,16 @@ def _report(res: dict[str, Any], metrics: dict[str, Any], figs: dict[str, Path])
     rep.equation(res["law"].equation())
     rep.table(
         [
-            {"sign mode": m, "open-loop tracking RMSE (V)": res["compensation"][m]["rmse"]}
+            {
+                "sign mode": m,
+                "selected model (V)": res["compensation"][m]["rmse"],
+                f"{res['paper_structure_model']} (V)": res["compensation_paper_structure"][m],
+            }
             for m in ("consistent", "previous")
         ],
-        caption="Compensated open loop, 3 ± 1 V sine",
+        caption="Open-loop tracking RMSE of inverse + circuit, 3 ± 1 V sine. The sign modes "
+        "differ only where sign(Δx1) enters at the solved lag (the paper's structure); the "
+        "selected model has it only at a longer lag",
     )
     for key in ("fig7a_hysteresis", "fig7b_compensated"):
         rep.figure(figs[key], caption=CAPTIONS[key])
