@@ -88,6 +88,12 @@ PAPER = {
     },
 }
 
+#: Default step levels (V) per preset (see :meth:`ReproduceConfig.resolved`).
+STEP_LEVELS = {
+    "paper-dynamics": (2.0, -2.0, 1.0, 3.0, -1.0, 0.5),
+    "table1": (2.0, -2.0, 3.0, -3.0, 2.5, 4.0),
+}
+
 #: Settling time given to the loop at the reference's first value before tracking, in s.
 PREROLL_S = 0.5
 
@@ -127,7 +133,7 @@ class ReproduceConfig:
     input_rms: float = 2.0
     noise_rms: float = 1e-3
     tf_identification_s: float = 20.0
-    step_levels: tuple[float, ...] = (2.0, -2.0, 1.0, 3.0, -1.0, 0.5)
+    step_levels: tuple[float, ...] | None = None
     step_hold_s: float = 1.0
     tracking_s: float = 2.0
     u_limit: float = 10.0
@@ -139,12 +145,24 @@ class ReproduceConfig:
             identification_s=8.0,
             validation_s=4.0,
             tf_identification_s=6.0,
-            step_levels=(2.0, -2.0, 1.0),
             step_hold_s=0.5,
             tracking_s=1.0,
         )
         base.update(changes)
         return cls(**base)
+
+    def resolved(self) -> ReproduceConfig:
+        """The configuration with preset-dependent defaults filled in.
+
+        Default steps: with ``paper-dynamics`` they cross and end inside the band of outputs
+        without a stable equilibrium (±1 V, 0.5 V), which the compensated loop holds by
+        switching filtered by the output stage; ``table1`` has no such filter, so its steps
+        stay outside the band.
+        """
+        if self.step_levels is not None:
+            return self
+        levels = STEP_LEVELS.get(self.preset, STEP_LEVELS["paper-dynamics"])
+        return dataclasses.replace(self, step_levels=levels)
 
     def validate(self) -> None:
         check_choice(self.preset, "preset", tuple(PRESETS))
@@ -331,21 +349,34 @@ def _heuristic(tf: TransferFunction) -> Any:
     return simc(tf, controller="PI", tau_c=HEURISTIC_TAU_C)
 
 
-def _identify_compensated_tf(r: np.ndarray, y: np.ndarray, cfg: ReproduceConfig) -> Any:
+def _as_loop_input(reference: np.ndarray, lead: int) -> np.ndarray:
+    """What the compensator receives in the loop at sample k: the reference ``lead`` ahead.
+
+    ``compensate(r)`` makes ``y[k] ≈ r[k]`` by looking ``lead`` samples ahead; in the loop the
+    PID output ``v_k`` plays ``r[k + lead]``, so the compensated system seen by the PID is
+    ``v → y`` with a delay of ``lead`` samples, which the identified TF must carry.
+    """
+    return np.concatenate([reference[lead:], np.full(lead, reference[-1])])
+
+
+def _identify_compensated_tf(
+    v: np.ndarray, y: np.ndarray, cfg: ReproduceConfig, lead: int
+) -> Any:
     """A transfer function of the compensated system that the margin-based tuner can use.
 
-    Eq. 17's form, a second-order model fitted by output error, is tried first; then its
-    equation-error fit, a second-order model without zero, and a first-order model. The
-    first that is stable and admits a 60° design is kept (``result.form`` records which):
-    when the inverse cancels the plant's dynamics, the compensated system is close to a pure
-    one-sample delay and eq. 17's form is not identifiable.
+    Eq. 17's form, a second-order model fitted by output error with the loop's delay of
+    ``lead`` samples, is tried first; then its equation-error fit, a second-order model
+    without zero, and a first-order model. The first that is stable and admits a 60° design
+    is kept (``result.form`` records which): when the inverse cancels the plant's dynamics,
+    the compensated system is close to a pure delay and eq. 17's form is poorly determined.
     """
     attempts = (((2, 1), "oe"), ((2, 1), "arx"), ((2, 0), "oe"), ((1, 0), "oe"))
     last: Exception | None = None
     for order, method in attempts:
         try:
             res = identify_tf(
-                r, y, fs=cfg.fs, order=order, time_unit="samples", method=method, max_nfev=120
+                v, y, fs=cfg.fs, order=order, time_unit="samples", method=method, max_nfev=120,
+                delay=float(lead),
             )
             if not res.tf.is_stable:
                 raise ConvergenceError("unstable fit")
@@ -377,6 +408,7 @@ def _output_gap(cfg: ReproduceConfig) -> list[float] | None:
 
 def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any]:
     """Run the pipeline; return every number and the arrays the figures need."""
+    cfg = cfg.resolved()
     cfg.validate()
     p = progress or Progress(7, enabled=False)
     res: dict[str, Any] = {"config": dataclasses.asdict(cfg)}
@@ -436,16 +468,18 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
     with p.step("identifying the compensated system's transfer function"):
         comp = _compensator(model, cfg, "consistent")
         n_tf = _n(cfg, cfg.tf_identification_s)
+        lead = comp.lead
         r_tf = 3.0 + filtered_noise(n_tf, fs=cfg.fs, cutoff=40.0, rms=0.5, seed=cfg.seed * 1000 + 5)
         y_tf = make_plant(cfg, 5).simulate(comp.compensate(r_tf))
-        tf_res = _identify_compensated_tf(r_tf, y_tf, cfg)
+        tf_res = _identify_compensated_tf(_as_loop_input(r_tf, lead), y_tf, cfg, lead)
         r_v = 3.0 + filtered_noise(
             n_tf // 2, fs=cfg.fs, cutoff=40.0, rms=0.5, seed=cfg.seed * 1000 + 6
         )
         y_v = make_plant(cfg, 6).simulate(comp.compensate(r_v))
+        v_v = _as_loop_input(r_v, lead)
         res["tf"] = tf_res.tf
-        res["tf_validation_nrmse"] = float(validate_tf(tf_res.tf, r_v, y_v))
-        res["tf_data"] = {"r": r_v, "y": y_v, "y_tf": tf_res.tf.simulate(r_v)}
+        res["tf_validation_nrmse"] = float(validate_tf(tf_res.tf, v_v, y_v))
+        res["tf_data"] = {"r": v_v, "y": y_v, "y_tf": tf_res.tf.simulate(v_v)}
 
     with p.step("tuning PIDs and running the steps of Table 2"):
         software, info = tf_res.gains, tf_res.info
