@@ -852,19 +852,31 @@ def _report(res: dict[str, Any], metrics: dict[str, Any], figs: dict[str, Path])
         "absent, and a second-order fit of a near-delay is poorly determined (larger nRMSE)."
     )
     rep.section("PID control and Table 2 (Fig. 8–9)")
-    rows = []
+    keys = ("rise_2v", "rise_mean", "settling_2v", "settling_mean", "sse_2v", "sse_mean")
+    heads = ("rise 2 V (s)", "rise mean (s)", "settling 2 V (s)", "settling mean (s)",
+             "SSE 2 V (%)", "SSE mean (%)")
+    rows, gains = [], []
     for label, v in res["steps"].items():
         g = v["gains"]
         pm = PAPER["table2"][label]
-        row = {"tuning": label, "Kp": g.kp, "Ki": g.ki, "Kd": g.kd}
-        for key in ("rise_2v", "rise_mean", "settling_2v", "settling_mean", "sse_2v", "sse_mean"):
-            row[f"{key} ours"] = v["metrics"][key]
-            row[f"{key} paper"] = pm[key]
+        gains.append([label, g.kp, g.ki, g.kd, pm["kp"], pm["ki"], pm["kd"]])
+        row = [label]
+        for key in keys:
+            row += [v["metrics"][key], pm[key]]
         rows.append(row)
     rep.table(
+        gains,
+        columns=["tuning", "Kp", "Ki", "Kd", "Kp", "Ki", "Kd"],
+        groups=[("", 1), ("ours (sample time)", 3), ("paper", 3)],
+        number_format="{:.3g}",
+        caption="PID gains; ours in sample-time units (Ki per sample, Kd in samples)",
+    )
+    rep.table(
         rows,
-        caption="Table 2: rise and settling time (s), steady-state error (%); gains in "
-        "sample-time units (ours) — paper's gains: 3.27/0.35/7.69 and 2.23/0.14/4.25",
+        columns=["tuning", *(["ours", "paper"] * len(keys))],
+        groups=[("", 1), *((h, 2) for h in heads)],
+        number_format="{:.3g}",
+        caption="Table 2 beside the paper: rise and settling time (s), steady-state error (%)",
     )
     rep.note(
         "Without compensation the PI limit-cycles on the circuit's branch jumps: its "

@@ -40,6 +40,12 @@ Divergence guard: a trial parameter vector whose simulation leaves ``|ŷ| ≤ li
 the *starting* model already diverges, the coefficients are first fitted on the stretch of
 data before the divergence, then on longer and longer stretches (continuation) until the
 simulation of the whole data stays bounded.
+
+:func:`prune_free_run` selects terms by the same criterion: backward elimination in which
+each step drops the term whose removal costs least *free-run* error (estimated from the
+sensitivity Jacobian, checked by simulation, then followed by a short refinement), as
+opposed to the one-step error reduction ratio of FROLS (eq. 6–7) or the one-step backward
+pruning of :func:`hystnarx.identification.prune`.
 """
 
 from __future__ import annotations
@@ -57,8 +63,16 @@ from ._kernels import signal_matrix
 from ._validation import as_inputs, as_signal, check_choice, check_scalar
 from .errors import ConvergenceError, InputError
 from .model import PolynomialNARX
+from .terms import Term, as_terms
 
-__all__ = ["RefineInfo", "free_run_rms", "refine_free_run"]
+__all__ = [
+    "PruneInfo",
+    "PruneStep",
+    "RefineInfo",
+    "free_run_rms",
+    "prune_free_run",
+    "refine_free_run",
+]
 
 METHODS = ("lm", "trf", "dogbox")
 _MAX_PREFIX_ROUNDS = 30
@@ -502,3 +516,329 @@ def free_run_rms(
     if base.last_divergence_ is not None:
         return float("inf")
     return _rms(yhat[rec.first :] - rec.y[rec.first :])
+
+
+# ----------------------------------------------------------------- free-run term selection
+
+
+@dataclass(frozen=True)
+class PruneStep:
+    """One model on the elimination path of :func:`prune_free_run`.
+
+    Attributes
+    ----------
+    n_terms : int
+        Number of terms of this model.
+    rms : float
+        Its RMS free-run error over the scored samples, in the output's unit (e.g. m).
+    removed : Term or None
+        The term removed to reach this model (``None`` for the starting model).
+    terms : tuple of Term
+        The model's terms.
+    coefficients : numpy.ndarray
+        Its coefficients (after the step's short refinement), one per term.
+    """
+
+    n_terms: int
+    rms: float
+    removed: Term | None
+    terms: tuple[Term, ...]
+    coefficients: np.ndarray
+
+    def model(self, n_inputs: int | None = None) -> PolynomialNARX:
+        """This step's model as a :class:`~hystnarx.model.PolynomialNARX`."""
+        return PolynomialNARX(list(self.terms), self.coefficients, n_inputs=n_inputs)
+
+
+@dataclass(frozen=True)
+class PruneInfo:
+    """What :func:`prune_free_run` did.
+
+    Attributes
+    ----------
+    path : tuple of PruneStep
+        The starting model and every accepted elimination, in order (terms vs error: the
+        trade-off curve).
+    rms_initial, rms_final : float
+        RMS free-run error of the starting and the returned model (output unit).
+    stopped : str
+        Why elimination stopped: ``"tolerance"`` (the next removal would exceed it),
+        ``"keep"`` (only protected terms left) or ``"one term"``.
+    nfev : int
+        Free-run simulations run (trial evaluations and refinement evaluations).
+    time_s : float
+        Wall time in s.
+    """
+
+    path: tuple[PruneStep, ...]
+    rms_initial: float
+    rms_final: float
+    stopped: str
+    nfev: int
+    time_s: float
+
+
+def _removal_costs(
+    J: np.ndarray, r: np.ndarray, theta: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Linearised (Gauss–Newton) cost of forcing each coefficient to zero.
+
+    With the residual ``r(θ + Δ) ≈ r + JΔ``, the best step is ``Δ* = −H⁻¹Jᵀr`` (H = JᵀJ)
+    and, for each column j, the best step under the constraint ``θ_j + Δ_j = 0`` is
+    ``Δ^(j) = Δ* − H⁻¹e_j (θ_j + Δ*_j) / (H⁻¹)_jj``; its residual sum of squares exceeds
+    that of ``Δ*`` by ``(θ_j + Δ*_j)² / (H⁻¹)_jj`` (the free-run analogue of the one-step
+    formula of :func:`hystnarx.identification.prune`). Columns are scaled to unit norm
+    and H is inverted through a slightly regularised SVD, so collinear columns cost ≈ 0
+    instead of overflowing. Returns ``(cost, steps)`` with ``steps[:, j] = Δ^(j)``.
+    """
+    norms = np.linalg.norm(J, axis=0)
+    norms[norms == 0] = 1.0
+    A = J / norms
+    _, sv, vt = np.linalg.svd(A, full_matrices=False)
+    inv = 1.0 / (sv**2 + (1e-9 * sv[0]) ** 2)
+    hinv = (vt.T * inv) @ vt  # (AᵀA)⁻¹ in scaled coordinates
+    z_star = -hinv @ (A.T @ r)
+    c = theta * norms + z_star
+    d = np.diag(hinv)
+    cost = c**2 / d
+    steps = z_star[:, None] - hinv * (c / d)[None, :]
+    return cost, steps / norms[:, None]
+
+
+def prune_free_run(
+    model: PolynomialNARX,
+    x: ArrayLike | Sequence[ArrayLike],
+    y: ArrayLike | Sequence[ArrayLike],
+    *,
+    max_terms: int | None = None,
+    tol: float = 0.05,
+    keep: Sequence[Term | str] | None = None,
+    skip: int = 0,
+    segments: Sequence[tuple[int, int]] | None = None,
+    initial: str = "measured",
+    refine_nfev: int = 20,
+    n_trials: int = 5,
+    method: str = "lm",
+    limit: float | None = None,
+) -> tuple[PolynomialNARX, PruneInfo]:
+    """Backward elimination of terms by free-run (simulation) error.
+
+    Starting from ``model`` (normally already refined by :func:`refine_free_run` on the
+    same data), each step
+
+    1. computes the free-run residual r and the sensitivity Jacobian J (module docstring);
+    2. ranks the removable terms by the linearised cost of forcing their coefficient to
+       zero while the others take the constrained Gauss–Newton step (see
+       :func:`_removal_costs`: ``ΔSSE_j ≈ (θ_j + Δ*_j)² / [(JᵀJ)⁻¹]_jj``);
+    3. simulates the ``n_trials`` cheapest candidates (with the Gauss–Newton correction and
+       with the plain deletion) and keeps the one with the lowest actual free-run error —
+       the linearisation misses sign flips and divergence;
+    4. refines the remaining coefficients for at most ``refine_nfev`` evaluations
+       (Levenberg–Marquardt on the free-run error, as :func:`refine_free_run`).
+
+    Elimination continues while the model has more than ``max_terms`` terms, and below
+    that while the RMS free-run error after the step stays within ``(1 + tol)`` times the
+    starting model's. The eq. 6–7 error reduction ratio of FROLS ranks terms by their
+    one-step value; this ranks them by what they contribute to the simulation.
+
+    Parameters
+    ----------
+    model : PolynomialNARX
+        Starting model (candidate structure and coefficients). Noise terms are dropped.
+    x, y : array_like or list of array_like
+        Input and measured output record(s), as in :func:`refine_free_run` (output unit,
+        e.g. m).
+    max_terms : int, optional
+        Upper bound on the number of terms of the result: elimination does not stop (for
+        the tolerance) before it is reached. Default: no bound.
+    tol : float
+        Allowed relative increase of the RMS free-run error over the starting model's once
+        the model has at most ``max_terms`` terms (0: stop at ``max_terms`` unless a
+        removal does not increase the error). Default 0.05.
+    keep : sequence of Term or str, optional
+        Terms never removed (each must be a term of ``model``).
+    skip, segments, initial, method, limit
+        As in :func:`refine_free_run`. The scored samples are fixed by the starting
+        model's maximum lag (``max(model.start, skip)`` of each record), so errors along
+        the path are comparable even when an elimination shortens the maximum lag.
+    refine_nfev : int
+        Evaluation budget of the short refinement after each elimination (0: none, the
+        Gauss–Newton correction only). Default 20.
+    n_trials : int
+        Number of the best-ranked candidates simulated at each step. Default 5.
+
+    Returns
+    -------
+    model : PolynomialNARX
+        The pruned model (terms in the original order); ``metadata["pruning"]`` records
+        the criterion and the path (terms, RMS error, removed term).
+    info : PruneInfo
+        The whole path (every intermediate model) and diagnostics.
+
+    Raises
+    ------
+    InputError
+        Bad arguments, a ``keep`` term not in the model, ``max_terms`` smaller than the
+        number of ``keep`` terms, or a starting model that diverges on the data.
+    ConvergenceError
+        When the model forced down to ``max_terms`` diverges on the data.
+
+    Examples
+    --------
+    >>> m1, _ = refine_free_run(m_ls, x, y)                              # doctest: +SKIP
+    >>> m2, info = prune_free_run(m1, x, y, max_terms=36, tol=0.0)       # doctest: +SKIP
+    >>> [(s.n_terms, s.rms) for s in info.path]                          # doctest: +SKIP
+    """
+    if not isinstance(model, PolynomialNARX):
+        raise InputError("model", f"must be a PolynomialNARX, got {type(model).__name__}")
+    if max_terms is not None:
+        max_terms = int(check_scalar(max_terms, "max_terms", integer=True, low=1))
+    tol = check_scalar(tol, "tol", nonnegative=True)
+    skip = int(check_scalar(skip, "skip", integer=True, nonnegative=True))
+    refine_nfev = int(check_scalar(refine_nfev, "refine_nfev", integer=True, nonnegative=True))
+    n_trials = int(check_scalar(n_trials, "n_trials", integer=True, low=1))
+    check_choice(method, "method", METHODS)
+    check_choice(initial, "initial", INITIAL)
+    base = model.process_model() if model.has_noise_terms else model
+    protected = np.zeros(base.n_terms, dtype=bool)
+    if keep is not None:
+        if isinstance(keep, (str, Term)):
+            keep = [keep]
+        index = {t: i for i, t in enumerate(base.terms)}
+        for t in as_terms(keep):
+            if t not in index:
+                raise InputError("keep", f"term {t} is not a term of the model")
+            protected[index[t]] = True
+    if max_terms is not None and max_terms < int(protected.sum()):
+        raise InputError(
+            "max_terms", f"is {max_terms} but {int(protected.sum())} terms are in keep"
+        )
+    recs = _records(base, x, y, skip, segments)
+    scale = max(float(np.max(np.abs(r.y))) for r in recs)
+    if limit is None:
+        limit = 100.0 * scale if scale > 0 else 1e12
+    else:
+        limit = check_scalar(limit, "limit", positive=True)
+    prob = _Problem(base, recs, initial, limit)
+    if prob.n_res < base.n_terms:
+        raise InputError(
+            "y", f"{prob.n_res} scored samples cannot determine {base.n_terms} coefficients"
+        )
+    t0 = time.perf_counter()
+    nfev = 0
+
+    def sse_of(theta: np.ndarray) -> float:
+        nonlocal nfev
+        nfev += 1
+        e = prob.fun(theta)
+        return float(e @ e)
+
+    theta = base.coefficients.copy()
+    sse = sse_of(theta)
+    if prob.last_diverged:
+        raise InputError("model", "diverges on the data; refine it (refine_free_run) first")
+    sse_ref = sse
+    sse_tol = (1.0 + tol) ** 2 * sse_ref
+    active = np.ones(base.n_terms, dtype=bool)
+
+    def step_record(removed: Term | None) -> PruneStep:
+        idx = np.flatnonzero(active)
+        return PruneStep(
+            n_terms=int(idx.size),
+            rms=float(np.sqrt(sse / prob.n_res)),
+            removed=removed,
+            terms=tuple(base.terms[i] for i in idx),
+            coefficients=theta[idx].copy(),
+        )
+
+    path = [step_record(None)]
+    opts = dict(method=method, x_scale="jac", ftol=1e-10, xtol=1e-10)
+    if method == "lm":
+        opts["gtol"] = 1e-12
+    stopped = "one term"
+    while active.sum() > 1:
+        idx = np.flatnonzero(active)
+        removable = np.flatnonzero(~protected[idx])  # positions within idx
+        if removable.size == 0:
+            stopped = "keep"
+            break
+        r, J = prob.evaluate(theta, True)
+        nfev += 1
+        cost, steps = _removal_costs(J[:, idx], r, theta[idx])
+        order = removable[np.argsort(cost[removable], kind="stable")][:n_trials]
+        best_sse, best_theta, best_pos = np.inf, None, -1
+        for pos in order:
+            plain = theta.copy()
+            plain[idx[pos]] = 0.0
+            gn = theta.copy()
+            gn[idx] += steps[:, pos]
+            gn[idx[pos]] = 0.0
+            for cand in (gn, plain):
+                s = sse_of(cand)
+                if s < best_sse:
+                    best_sse, best_theta, best_pos = s, cand, int(pos)
+        j = int(idx[best_pos])
+        new_active = active.copy()
+        new_active[j] = False
+        sub = np.flatnonzero(new_active)
+        new_theta, new_sse = best_theta, best_sse
+        if refine_nfev > 0 and prob.n_res >= sub.size:
+
+            def embed(th_sub: np.ndarray, sub: np.ndarray = sub) -> np.ndarray:
+                full = np.zeros(base.n_terms)
+                full[sub] = th_sub
+                return full
+
+            sol = _scipy_least_squares(
+                lambda th, sub=sub: prob.fun(embed(th)),
+                best_theta[sub],
+                jac=lambda th, sub=sub: prob.jac(embed(th))[:, sub],
+                max_nfev=refine_nfev,
+                **opts,
+            )
+            nfev += int(sol.nfev)
+            cand = embed(np.asarray(sol.x, dtype=np.float64))
+            if np.all(np.isfinite(cand)):
+                s = sse_of(cand)
+                if s < new_sse and not prob.last_diverged:
+                    new_theta, new_sse = cand, s
+        within_budget = max_terms is None or int(active.sum()) <= max_terms
+        if within_budget and new_sse > sse_tol:
+            stopped = "tolerance"
+            break
+        active, theta, sse = new_active, new_theta, new_sse
+        path.append(step_record(base.terms[j]))
+    sse_of(theta)
+    if prob.last_diverged:
+        raise ConvergenceError(
+            f"prune_free_run: the model reduced to {int(active.sum())} terms diverges on the "
+            "data; allow more terms (max_terms) or a larger refine_nfev"
+        )
+    idx = np.flatnonzero(active)
+    meta = dict(base.metadata)
+    meta["pruning"] = {
+        "criterion": "backward elimination by free-run (simulation) error",
+        "tol": tol,
+        "max_terms": max_terms,
+        "stopped": stopped,
+        "path": [
+            {
+                "n_terms": p.n_terms,
+                "rms": p.rms,
+                "removed": None if p.removed is None else str(p.removed),
+            }
+            for p in path
+        ],
+    }
+    pruned = PolynomialNARX(
+        [base.terms[i] for i in idx], theta[idx], n_inputs=base.n_inputs, metadata=meta
+    )
+    info = PruneInfo(
+        path=tuple(path),
+        rms_initial=path[0].rms,
+        rms_final=path[-1].rms,
+        stopped=stopped,
+        nfev=nfev,
+        time_s=time.perf_counter() - t0,
+    )
+    return pruned, info
