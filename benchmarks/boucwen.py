@@ -14,6 +14,9 @@ Pipeline (hystnarx):
 3. Coefficients: :func:`hystnarx.refine.refine_free_run` — minimise the free-run error of
    two periods of the estimation input against the 4-period average of y_est (noise
    7.3e-6 → 3.7e-6 m), the first period being warm-up (not scored).
+4. Optional (``--max-terms N``): :func:`hystnarx.refine.prune_free_run` — backward
+   elimination by that same free-run error down to N terms (and further while the error
+   stays within ``--prune-tol`` of the full model's), then a final refinement.
 
 SysIdentPy 0.9.0 runs in the same script on the same data: FROLS, polynomial degree 3,
 ylag = xlag = 3, LeastSquares, AIC, ``n_info_values=25`` (the README's reference setting).
@@ -26,7 +29,8 @@ multisine conventions are printed for reference: steady state (test input repeat
 from zero initial conditions, last period scored) and from rest (zero initial conditions,
 one period). Times: best of ``--repeat`` after a warm-up call (numba compilation excluded).
 
-Run:  python benchmarks/boucwen.py [--quick] [--structure frols|physics] [--json]
+Run:  python benchmarks/boucwen.py [--quick] [--structure frols|physics] [--max-terms N]
+      [--prune-tol TOL] [--lags L] [--json]
 Needs: the six official files in ../shared/data/boucwen, and pip install -e ".[bench]"
 """
 
@@ -44,7 +48,7 @@ from hystnarx.datasets import load_boucwen
 from hystnarx.errors import DivergenceError
 from hystnarx.identification import NARXIdentifier
 from hystnarx.model import PolynomialNARX
-from hystnarx.refine import refine_free_run
+from hystnarx.refine import prune_free_run, refine_free_run
 from hystnarx.terms import Term, parse_term
 
 PERIOD = 8192
@@ -165,6 +169,8 @@ def fit_hystnarx(
     max_nfev: int = 100,
     y_lags: int = 4,
     u_lags: int = 4,
+    max_terms: int | None = None,
+    prune_tol: float = 0.0,
 ) -> tuple[PolynomialNARX, dict]:
     """Identify the benchmark model: FROLS/LS structure, then free-run refinement.
 
@@ -172,6 +178,9 @@ def fit_hystnarx(
     ``n_periods_ls`` periods; the refinement simulates ``refine_periods`` periods of the
     input against the period average of the output, scoring all but the first period
     (all of it when ``refine_periods == 1``; initial conditions from the average).
+    With ``max_terms``, the refined model is then pruned by free-run error on the same
+    data (:func:`~hystnarx.refine.prune_free_run`, tolerance ``prune_tol``) and refined
+    once more.
     """
     n_per = len(u_est) // PERIOD
     cands = hysteresis_candidates(y_lags, u_lags)
@@ -190,7 +199,12 @@ def fit_hystnarx(
     y_r = np.tile(y_avg, refine_periods)
     skip = PERIOD if refine_periods > 1 else 0
     m_oe, info = refine_free_run(m_ls, x_r, y_r, skip=skip, max_nfev=max_nfev)
-    return m_oe, {"ls_model": m_ls, "refine": info, "n_candidates": len(cands)}
+    out = {"ls_model": m_ls, "refine": info, "n_candidates": len(cands), "prune": None}
+    if max_terms is not None and m_oe.n_terms > max_terms:
+        m_p, pinfo = prune_free_run(m_oe, x_r, y_r, skip=skip, max_terms=max_terms, tol=prune_tol)
+        m_oe, info = refine_free_run(m_p, x_r, y_r, skip=skip, max_nfev=max_nfev)
+        out.update(prune=pinfo, refine=info)
+    return m_oe, out
 
 
 def fit_sysidentpy(u_est: np.ndarray, y_est: np.ndarray):
@@ -217,7 +231,15 @@ def sip_sim(sip, max_lag: int) -> Callable[[np.ndarray, np.ndarray], np.ndarray]
 # ----------------------------------------------------------------- main
 
 
-def run(quick: bool, structure: str, repeat: int, with_sysidentpy: bool) -> dict:
+def run(
+    quick: bool,
+    structure: str,
+    repeat: int,
+    with_sysidentpy: bool,
+    max_terms: int | None = None,
+    prune_tol: float = 0.0,
+    lags: int = 4,
+) -> dict:
     data = load_boucwen()
     u_est, y_est = np.asarray(data.u_est), np.asarray(data.y_est)
     u_ms, y_ms = np.asarray(data.u_val_multisine), np.asarray(data.y_val_multisine)
@@ -227,6 +249,7 @@ def run(quick: bool, structure: str, repeat: int, with_sysidentpy: bool) -> dict
         if quick
         else dict(structure=structure)
     )
+    opts.update(max_terms=max_terms, prune_tol=prune_tol, y_lags=lags, u_lags=lags)
     fit = lambda: fit_hystnarx(u_est, y_est, **opts)  # noqa: E731
     t0 = time.perf_counter()
     fit()  # warm-up (numba compilation / cache load)
@@ -253,6 +276,23 @@ def run(quick: bool, structure: str, repeat: int, with_sysidentpy: bool) -> dict
         "refine_fit_rms": info.rms_final,
         "multisine_conventions": multisine_variants(model, u_ms, y_ms),
     }
+    pinfo = extra["prune"]
+    if pinfo is not None:
+        # the elimination path scored on the test sets (each step after its short
+        # refinement; the returned model had a final refinement on top)
+        out["max_terms"] = max_terms
+        out["prune_tol"] = prune_tol
+        out["prune_s"] = pinfo.time_s
+        out["prune_path"] = [
+            {
+                "n_terms": st.n_terms,
+                "fit_rms": st.rms,
+                "rmse_multisine": score(ours_sim(m := st.model(model.n_inputs)), u_ms, y_ms),
+                "rmse_sweep": score(ours_sim(m), u_sw, y_sw),
+                "removed": None if st.removed is None else str(st.removed),
+            }
+            for st in pinfo.path
+        ]
     if with_sysidentpy:
         n_sip = 2 * PERIOD if quick else len(u_est)  # quick: the same 2 periods as our LS
         fit_sip = lambda: fit_sysidentpy(u_est[:n_sip], y_est[:n_sip])  # noqa: E731
@@ -296,6 +336,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="shortened run (2 LS periods, 1 OE)")
     p.add_argument("--structure", choices=("physics", "frols"), default="physics")
     p.add_argument("--repeat", type=int, default=2)
+    p.add_argument(
+        "--max-terms",
+        type=int,
+        help="prune by free-run error (prune_free_run) down to at most this many terms",
+    )
+    p.add_argument(
+        "--prune-tol",
+        type=float,
+        default=0.0,
+        help="with --max-terms: keep pruning while the fit RMS stays within (1+tol)× the "
+        "full model's (default 0: stop at --max-terms)",
+    )
+    p.add_argument("--lags", type=int, default=4, help="y and x1 lags of the candidates")
     p.add_argument("--no-sysidentpy", action="store_true", help="skip the SysIdentPy run")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--save-model", help="write the identified model (JSON) to this path")
@@ -309,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
                 "boucwen: sysidentpy is not installed (pip install -e '.[bench]')", file=sys.stderr
             )
             return 2
-    r = run(a.quick, a.structure, max(1, a.repeat), with_sip)
+    r = run(a.quick, a.structure, max(1, a.repeat), with_sip, a.max_terms, a.prune_tol, a.lags)
     model = r.pop("_model")
     if a.save_model:
         model.save(a.save_model)
@@ -334,8 +387,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{'hystnarx FROLS/LS only (this run)':<48} {_fmt(r['ls_rmse_multisine']):>10} "
         f"{_fmt(r['ls_rmse_sweep']):>10}"
     )
+    label = "hystnarx + refine_free_run (this run)"
+    if "prune_path" in r:
+        label = "hystnarx + refine + prune_free_run (this run)"
     print(
-        f"{'hystnarx + refine_free_run (this run)':<48} {_fmt(r['rmse_multisine']):>10} "
+        f"{label:<48} {_fmt(r['rmse_multisine']):>10} "
         f"{_fmt(r['rmse_sweep']):>10} {r['n_terms']:>6} {r['fit_s']:>8.2f} "
         f"{r['sim_sweep_s']:>8.4f}"
     )
@@ -356,6 +412,14 @@ def main(argv: list[str] | None = None) -> int:
             f"sweep {r['error_ratio_sweep']:.1f}x; fit time {r['fit_speedup']:.1f}x; "
             f"simulation time {r['sim_speedup']:.0f}x"
         )
+    if "prune_path" in r:
+        print(f"free-run pruning path ({r['prune_s']:.1f} s; fit RMS, test errors):")
+        for st in r["prune_path"]:
+            print(
+                f"  {st['n_terms']:>3} terms  fit {st['fit_rms']:.3g}  multisine "
+                f"{_fmt(st['rmse_multisine'])}  sweep {_fmt(st['rmse_sweep'])}  "
+                f"removed {st['removed']}"
+            )
     print(
         f"candidates {r['n_candidates']}, refinement {r['refine_nfev']} evaluations "
         f"{r['refine_s']:.2f} s, first call {r['first_call_s']:.2f} s"

@@ -8,7 +8,15 @@ import pytest
 from hystnarx.errors import ConvergenceError, InputError
 from hystnarx.identification import identify
 from hystnarx.model import PolynomialNARX, textbook_model
-from hystnarx.refine import _Problem, _records, free_run_rms, refine_free_run
+from hystnarx.refine import (
+    _Problem,
+    _records,
+    _removal_costs,
+    free_run_rms,
+    prune_free_run,
+    refine_free_run,
+)
+from hystnarx.terms import parse_term
 
 ARX_TERMS = ["y[k-1]", "y[k-2]", "x1[k-1]"]
 ARX_TRUE = np.array([1.5, -0.7, 0.5])
@@ -155,3 +163,95 @@ def test_bad_input():
         refine_free_run(m, x, y, max_nfev=0)
     with pytest.raises(InputError, match="cannot determine"):
         refine_free_run(m, x[:4], y[:4])
+
+
+# ----------------------------------------------------------------- prune_free_run
+
+HYST_TERMS = ["y[k-1]", "y[k-2]", "x1[k-1]", "y[k-1]*sign(dy[k-1])"]
+HYST_TRUE = np.array([1.2, -0.5, 0.5, 0.1])
+SPURIOUS = ["y[k-3]", "x1[k-2]", "x1[k]", "y[k-1]^2", "x1[k-1]*y[k-2]", "sign(y[k-1])", "1"]
+
+
+def _hyst_data(seed: int = 4, n: int = 3000):
+    rng = np.random.default_rng(seed)
+    x = rng.standard_normal(n)
+    y = PolynomialNARX(HYST_TERMS, HYST_TRUE).free_run(x)
+    return x, y, y + 0.05 * np.std(y) * rng.standard_normal(n)
+
+
+def test_removal_costs_are_exact_for_a_linear_least_squares_problem():
+    # For r(θ) = Aθ − b the linearised cost is the exact SSE increase of deleting column j
+    # and re-fitting the others, and the step lands on that re-fit.
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((200, 5)) * np.array([1.0, 10.0, 0.1, 1.0, 3.0])
+    b = A @ np.array([1.0, 0.0, 2.0, -0.5, 0.01]) + 0.1 * rng.standard_normal(200)
+    theta = np.linalg.lstsq(A, b, rcond=None)[0] + 0.05  # off the optimum on purpose
+    cost, steps = _removal_costs(A, A @ theta - b, theta)
+    full = np.linalg.lstsq(A, b, rcond=None)[0]
+    sse_full = float(np.sum((A @ full - b) ** 2))
+    for j in range(5):
+        others = [i for i in range(5) if i != j]
+        sub = np.linalg.lstsq(A[:, others], b, rcond=None)[0]
+        sse_j = float(np.sum((A[:, others] @ sub - b) ** 2))
+        assert cost[j] == pytest.approx(sse_j - sse_full, rel=1e-6, abs=1e-9)
+        moved = theta + steps[:, j]
+        assert moved[j] == pytest.approx(0.0, abs=1e-9)
+        np.testing.assert_allclose(moved[others], sub, rtol=1e-6, atol=1e-9)
+
+
+def test_prune_free_run_removes_the_spurious_candidates():
+    x, _, yn = _hyst_data()
+    m_ls = identify(x, yn, terms=HYST_TERMS + SPURIOUS, selection="none")
+    m_oe, _ = refine_free_run(m_ls, x, yn)
+    pruned, info = prune_free_run(m_oe, x, yn, tol=0.02)
+    assert set(pruned.terms) == {parse_term(t) for t in HYST_TERMS}
+    order = [HYST_TERMS.index(str(t)) for t in pruned.terms]
+    np.testing.assert_allclose(pruned.coefficients, HYST_TRUE[order], atol=0.02)
+    assert info.stopped == "tolerance"
+    assert [s.n_terms for s in info.path] == list(range(11, 3, -1))
+    assert {s.removed for s in info.path[1:]} == {parse_term(t) for t in SPURIOUS}
+    assert info.rms_final <= 1.02 * info.rms_initial
+    assert info.path[-1].model().n_terms == 4
+    assert pruned.metadata["pruning"]["path"][-1]["n_terms"] == 4
+    # the path is scored with the starting model's 3 initial conditions, the pruned model
+    # (max lag 2) simulates from 2: the same error up to the first samples
+    assert free_run_rms(pruned, x, yn, skip=3) == pytest.approx(info.rms_final, rel=1e-2)
+
+
+def test_prune_free_run_max_terms_forces_removal_and_keep_protects():
+    x, _, yn = _hyst_data()
+    m_oe, _ = refine_free_run(identify(x, yn, terms=HYST_TERMS, selection="none"), x, yn)
+    # every true term matters: with tol 0 nothing goes unless max_terms forces it
+    same, info0 = prune_free_run(m_oe, x, yn, tol=0.0)
+    assert same.n_terms == 4 and info0.stopped == "tolerance" and len(info0.path) == 1
+    keep = ["y[k-1]*sign(dy[k-1])"]
+    forced, info = prune_free_run(m_oe, x, yn, max_terms=2, tol=0.0, keep=keep)
+    assert forced.n_terms == 2
+    assert "y[k-1]*sign(dy[k-1])" in [str(t) for t in forced.terms]
+    assert info.rms_final > 1.5 * info.rms_initial  # a true term was lost, and it shows
+    only_kept, info_k = prune_free_run(m_oe, x, yn, max_terms=1, keep=keep)
+    assert [str(t) for t in only_kept.terms] == keep and info_k.stopped in ("keep", "one term")
+
+
+def test_prune_free_run_bad_input():
+    x, y, _, _ = _arx_data(300, seed=0, noise=0.0)
+    m = PolynomialNARX(ARX_TERMS, ARX_TRUE)
+    with pytest.raises(InputError, match="model"):
+        prune_free_run("y[k-1]", x, y)
+    with pytest.raises(InputError, match="max_terms"):
+        prune_free_run(m, x, y, max_terms=0)
+    with pytest.raises(InputError, match="max_terms"):
+        prune_free_run(m, x, y, max_terms=1, keep=["y[k-1]", "y[k-2]"])
+    with pytest.raises(InputError, match="tol"):
+        prune_free_run(m, x, y, tol=-0.1)
+    with pytest.raises(InputError, match="keep"):
+        prune_free_run(m, x, y, keep=["y[k-5]"])
+    with pytest.raises(InputError, match="n_trials"):
+        prune_free_run(m, x, y, n_trials=0)
+    with pytest.raises(InputError, match="refine_nfev"):
+        prune_free_run(m, x, y, refine_nfev=-1)
+    with pytest.raises(InputError, match="samples"):
+        prune_free_run(m, x, y[:-1])
+    unstable = PolynomialNARX(ARX_TERMS, [1.2, 0.3, 0.5])
+    with pytest.raises(InputError, match="diverges"):
+        prune_free_run(unstable, x, y)

@@ -32,6 +32,7 @@ _LAZY = {
     "NARXIdentifier": "identification",
     "identify": "identification",
     "refine_free_run": "refine",
+    "prune_free_run": "refine",
     "nrmse": "metrics",
     "rmse": "metrics",
     "parse_term": "terms",
