@@ -323,6 +323,22 @@ def _rms(e: np.ndarray) -> float:
     return float(np.sqrt(np.mean(e * e)))
 
 
+def _problem(base, x, y, skip, segments, initial, limit) -> _Problem:
+    """The free-run least-squares problem over the records, with its divergence limit."""
+    recs = _records(base, x, y, skip, segments)
+    scale = max(float(np.max(np.abs(r.y))) for r in recs)
+    if limit is None:
+        limit = 100.0 * scale if scale > 0 else 1e12
+    else:
+        limit = check_scalar(limit, "limit", positive=True)
+    prob = _Problem(base, recs, initial, limit)
+    if prob.n_res < base.n_terms:
+        raise InputError(
+            "y", f"{prob.n_res} scored samples cannot determine {base.n_terms} coefficients"
+        )
+    return prob
+
+
 def refine_free_run(
     model: PolynomialNARX,
     x: ArrayLike | Sequence[ArrayLike],
@@ -416,17 +432,7 @@ def refine_free_run(
     check_choice(method, "method", METHODS)
     check_choice(initial, "initial", INITIAL)
     base = model.process_model() if model.has_noise_terms else model
-    recs = _records(base, x, y, skip, segments)
-    scale = max(float(np.max(np.abs(r.y))) for r in recs)
-    if limit is None:
-        limit = 100.0 * scale if scale > 0 else 1e12
-    else:
-        limit = check_scalar(limit, "limit", positive=True)
-    prob = _Problem(base, recs, initial, limit)
-    if prob.n_res < base.n_terms:
-        raise InputError(
-            "y", f"{prob.n_res} scored samples cannot determine {base.n_terms} coefficients"
-        )
+    prob = _problem(base, x, y, skip, segments, initial, limit)
     t0 = time.perf_counter()
     theta0 = base.coefficients.copy()
     r0 = prob.fun(theta0)
@@ -443,10 +449,10 @@ def refine_free_run(
         for _ in range(_MAX_PREFIX_ROUNDS):
             stops = [
                 r.y.shape[0] if b < 0 else min(r.y.shape[0], max(b // 2, r.first + 4 * prob.nt))
-                for r, b in zip(recs, prob.last_bad)
+                for r, b in zip(prob.recs, prob.last_bad)
             ]
-            short = [_Record(r.x[:s], r.y[:s], r.first) for r, s in zip(recs, stops)]
-            sub = _Problem(base, short, initial, limit)
+            short = [_Record(r.x[:s], r.y[:s], r.first) for r, s in zip(prob.recs, stops)]
+            sub = _Problem(base, short, initial, prob.limit)
             sol = _scipy_least_squares(sub.fun, theta_start, jac=sub.jac, **opts)
             diverged_prefix += sub.diverged
             theta_start = np.asarray(sol.x, dtype=np.float64)
@@ -472,7 +478,7 @@ def refine_free_run(
         "rms_initial": rms0,
         "rms_final": rms1,
         "n_residuals": prob.n_res,
-        "n_records": len(recs),
+        "n_records": len(prob.recs),
         "skip": skip,
         "initial": initial,
     }
@@ -713,17 +719,7 @@ def prune_free_run(
         raise InputError(
             "max_terms", f"is {max_terms} but {int(protected.sum())} terms are in keep"
         )
-    recs = _records(base, x, y, skip, segments)
-    scale = max(float(np.max(np.abs(r.y))) for r in recs)
-    if limit is None:
-        limit = 100.0 * scale if scale > 0 else 1e12
-    else:
-        limit = check_scalar(limit, "limit", positive=True)
-    prob = _Problem(base, recs, initial, limit)
-    if prob.n_res < base.n_terms:
-        raise InputError(
-            "y", f"{prob.n_res} scored samples cannot determine {base.n_terms} coefficients"
-        )
+    prob = _problem(base, x, y, skip, segments, initial, limit)
     t0 = time.perf_counter()
     nfev = 0
 
