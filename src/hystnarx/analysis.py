@@ -197,19 +197,22 @@ def _check_input(model: PolynomialNARX, input: Any) -> int:
     return int(check_scalar(input, "input", integer=True, low=1, high=model.n_inputs))
 
 
+def _check_input_key(model: PolynomialNARX, key: Any, name: str) -> None:
+    """Raise unless ``key`` is an input number 1 … m of ``model``."""
+    if (
+        isinstance(key, bool)
+        or not isinstance(key, (int, np.integer))
+        or not (1 <= key <= model.n_inputs)
+    ):
+        raise InputError(name, f"keys must be input numbers 1…{model.n_inputs}, got {key!r}")
+
+
 def _regime_map(model: PolynomialNARX, regime: Any, input: int) -> dict[int, int]:
     """Per-input regimes φ_i; inputs not given are held (φ = 0)."""
     if isinstance(regime, Mapping):
         out: dict[int, int] = {}
         for k, v in regime.items():
-            if (
-                isinstance(k, bool)
-                or not isinstance(k, (int, np.integer))
-                or not (1 <= k <= model.n_inputs)
-            ):
-                raise InputError(
-                    "regime", f"keys must be input numbers 1…{model.n_inputs}, got {k!r}"
-                )
+            _check_input_key(model, k, "regime")
             if isinstance(v, bool) or v not in (-1, 0, 1):
                 raise InputError("regime", f"values must be +1, -1 or 0 (held), got {v!r}")
             out[int(k)] = int(v)
@@ -228,14 +231,7 @@ def _x_vector(
         if not isinstance(held, Mapping):
             raise InputError("held", "must be a dict {input number: value}")
         for k, v in held.items():
-            if (
-                isinstance(k, bool)
-                or not isinstance(k, (int, np.integer))
-                or not (1 <= k <= model.n_inputs)
-            ):
-                raise InputError(
-                    "held", f"keys must be input numbers 1…{model.n_inputs}, got {k!r}"
-                )
+            _check_input_key(model, k, "held")
             xv[int(k) - 1] = check_scalar(v, f"held[{k}]")
     if np.ndim(x_bar) == 0:
         xv[input - 1] = check_scalar(
