@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from hystnarx.inverse import InverseCompensator
-from hystnarx.model import PolynomialNARX, paper_model
+from hystnarx.narx.model import PolynomialNARX, paper_model
 
 
 @njit(cache=True)

@@ -34,7 +34,7 @@ from numba import njit
 from hystnarx.control.loop import LoopController, closed_loop
 from hystnarx.control.pid import PID
 from hystnarx.inverse import InverseCompensator
-from hystnarx.model import paper_model
+from hystnarx.narx.model import paper_model
 from hystnarx.plants.circuit import HystereticCircuit
 from hystnarx.plants.daq import DAQ
 

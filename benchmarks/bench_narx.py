@@ -19,8 +19,8 @@ import time
 
 import numpy as np
 
-from hystnarx.identification import NARXIdentifier
-from hystnarx.interop import from_sysidentpy
+from hystnarx.narx.identification import NARXIdentifier
+from hystnarx.narx.interop import from_sysidentpy
 
 
 def make_data(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

@@ -11,10 +11,10 @@ Pipeline (hystnarx):
    represents exactly.
 2. Structure: the full physics set (default, 61 terms; least squares on the 4-period
    estimation record), or FROLS (ERR + AIC, ``--structure frols``) over those candidates.
-3. Coefficients: :func:`hystnarx.refine.refine_free_run` — minimise the free-run error of
+3. Coefficients: :func:`hystnarx.narx.refine.refine_free_run` — minimise the free-run error of
    two periods of the estimation input against the 4-period average of y_est (noise
    7.3e-6 → 3.7e-6 m), the first period being warm-up (not scored).
-4. Optional (``--max-terms N``): :func:`hystnarx.refine.prune_free_run` — backward
+4. Optional (``--max-terms N``): :func:`hystnarx.narx.refine.prune_free_run` — backward
    elimination by that same free-run error down to N terms (and further while the error
    stays within ``--prune-tol`` of the full model's), then a final refinement.
 
@@ -46,10 +46,10 @@ import numpy as np
 
 from hystnarx.datasets import load_boucwen
 from hystnarx.errors import DivergenceError
-from hystnarx.identification import NARXIdentifier
-from hystnarx.model import PolynomialNARX
-from hystnarx.refine import prune_free_run, refine_free_run
-from hystnarx.terms import Term, parse_term
+from hystnarx.narx.identification import NARXIdentifier
+from hystnarx.narx.model import PolynomialNARX
+from hystnarx.narx.refine import prune_free_run, refine_free_run
+from hystnarx.narx.terms import Term, parse_term
 
 PERIOD = 8192
 REFERENCE = [  # README of the data set: free-run RMS error (m), multisine / sweep
@@ -179,7 +179,7 @@ def fit_hystnarx(
     input against the period average of the output, scoring all but the first period
     (all of it when ``refine_periods == 1``; initial conditions from the average).
     With ``max_terms``, the refined model is then pruned by free-run error on the same
-    data (:func:`~hystnarx.refine.prune_free_run`, tolerance ``prune_tol``) and refined
+    data (:func:`~hystnarx.narx.refine.prune_free_run`, tolerance ``prune_tol``) and refined
     once more.
     """
     n_per = len(u_est) // PERIOD
@@ -310,7 +310,7 @@ def run(
                 "sysidentpy_sim_sweep_s": t_sip_sim,
             }
         )
-        from hystnarx.interop import from_sysidentpy
+        from hystnarx.narx.interop import from_sysidentpy
 
         try:
             sip_model = from_sysidentpy(sip.final_model, sip.theta)

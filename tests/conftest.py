@@ -21,7 +21,7 @@ def filtered_noise_input(n: int, seed: int, scale: float = 20.0) -> np.ndarray:
 
 @pytest.fixture
 def eq13_data():
-    from hystnarx.model import paper_model
+    from hystnarx.narx.model import paper_model
 
     x = filtered_noise_input(6000, seed=1)
     y = paper_model().free_run(x, [0.0])

@@ -19,8 +19,8 @@ from hystnarx.analysis import (
     stability_interval,
 )
 from hystnarx.errors import InputError
-from hystnarx.model import PolynomialNARX, paper_model, textbook_model
-from hystnarx.terms import SIGN_DOUTPUT, Cluster, sign_dinput
+from hystnarx.narx.model import PolynomialNARX, paper_model, textbook_model
+from hystnarx.narx.terms import SIGN_DOUTPUT, Cluster, sign_dinput
 
 # ------------------------------------------------------------------ models used below
 

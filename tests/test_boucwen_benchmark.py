@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hystnarx.identification import NARXIdentifier
+from hystnarx.narx.identification import NARXIdentifier
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data" / "boucwen"

@@ -22,7 +22,7 @@ from conftest import filtered_noise_input
 from hystnarx import cli
 from hystnarx.cli import main
 from hystnarx.data import load_record, save_columns
-from hystnarx.model import PolynomialNARX, paper_model
+from hystnarx.narx.model import PolynomialNARX, paper_model
 
 CLUSTERS = "y,x1,sign(dx1),sign(dy),y*sign(dy),y*sign(dx1)*sign(dy)"
 FS = 800.0
@@ -232,7 +232,7 @@ def test_loop_on_builtin_plant(tmp_path: Path, capsys) -> None:
 
 
 def _textbook(d: Path) -> Path:
-    from hystnarx.model import textbook_model
+    from hystnarx.narx.model import textbook_model
 
     textbook_model().save(d / "textbook.json")
     return d / "textbook.json"

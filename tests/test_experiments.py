@@ -46,7 +46,7 @@ def test_every_file_is_written(quick_run):
         assert (out / f"{fig}.svg").stat().st_size > 1000, fig
     models = sorted(out.glob("model_*.json"))
     assert len(models) == 4
-    from hystnarx.model import PolynomialNARX
+    from hystnarx.narx.model import PolynomialNARX
 
     for p in models:
         PolynomialNARX.load(p)

@@ -3,10 +3,10 @@ import pytest
 from conftest import filtered_noise_input
 
 from hystnarx.errors import InputError, RankDeficiencyError
-from hystnarx.identification import NARXIdentifier, frols, identify, least_squares
-from hystnarx.metrics import nrmse, relative_rmse, rmse, score
-from hystnarx.model import paper_model, textbook_model
-from hystnarx.terms import parse_term
+from hystnarx.narx.identification import NARXIdentifier, frols, identify, least_squares
+from hystnarx.narx.metrics import nrmse, relative_rmse, rmse, score
+from hystnarx.narx.model import paper_model, textbook_model
+from hystnarx.narx.terms import parse_term
 
 EQ13_CLUSTERS = ["y", "x1", "sign(dx1)", "sign(dy)", "y*sign(dy)", "y*sign(dx1)*sign(dy)"]
 
@@ -63,7 +63,7 @@ def test_one_frols_pass_gives_nested_criteria(eq13_data):
     # the recorded residual variance is that of the least-squares fit of each nested model
     psi = est.model_.regressor_matrix(x, y)  # noqa: F841  (model terms subset)
     cands = est.candidates_
-    from hystnarx.model import PolynomialNARX
+    from hystnarx.narx.model import PolynomialNARX
 
     for size in (1, 3, 5):
         sub = PolynomialNARX([cands[i] for i in res.order[:size]], np.zeros(size))

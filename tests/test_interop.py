@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from hystnarx.errors import InputError
-from hystnarx.interop import from_sysidentpy, to_sysidentpy
-from hystnarx.model import PolynomialNARX, paper_model, textbook_model
+from hystnarx.narx.interop import from_sysidentpy, to_sysidentpy
+from hystnarx.narx.model import PolynomialNARX, paper_model, textbook_model
 
 
 def test_codes_round_trip_plain_polynomial():
@@ -33,7 +33,7 @@ def test_sysidentpy_model_import_simulates_identically():
     from sysidentpy.model_structure_selection import FROLS
     from sysidentpy.parameter_estimation import LeastSquares
 
-    from hystnarx.interop import from_sysidentpy_model
+    from hystnarx.narx.interop import from_sysidentpy_model
 
     rng = np.random.default_rng(0)
     x = rng.uniform(-1, 1, 600)

@@ -8,8 +8,8 @@ from numba import njit
 
 from hystnarx.errors import InputError, NotInvertibleError
 from hystnarx.inverse import InverseCompensator, InverseFlag, derive_inverse
-from hystnarx.model import PolynomialNARX, paper_model
-from hystnarx.terms import parse_term
+from hystnarx.narx.model import PolynomialNARX, paper_model
+from hystnarx.narx.terms import parse_term
 
 
 def entry_ramp() -> np.ndarray:

@@ -15,9 +15,9 @@ import pytest
 from hystnarx.control.loop import LoopController, LoopResult, closed_loop
 from hystnarx.control.pid import PID
 from hystnarx.errors import DivergenceError, InputError
-from hystnarx.identification import identify
 from hystnarx.inverse import InverseCompensator
-from hystnarx.model import PolynomialNARX, paper_model, textbook_model
+from hystnarx.narx.identification import identify
+from hystnarx.narx.model import PolynomialNARX, paper_model, textbook_model
 from hystnarx.plants.circuit import HystereticCircuit
 from hystnarx.plants.daq import DAQ
 from hystnarx.signals import filtered_noise

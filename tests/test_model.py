@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hystnarx.errors import DivergenceError, InputError, ModelFileError
-from hystnarx.model import PolynomialNARX, paper_model, textbook_model
+from hystnarx.narx.model import PolynomialNARX, paper_model, textbook_model
 
 
 def _loop_free_run_reference(x):

@@ -1,4 +1,4 @@
-"""Tests of hystnarx.refine: output-error (free-run) refinement."""
+"""Tests of hystnarx.narx.refine: output-error (free-run) refinement."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from hystnarx.errors import ConvergenceError, InputError
-from hystnarx.identification import identify
-from hystnarx.model import PolynomialNARX, textbook_model
-from hystnarx.refine import (
+from hystnarx.narx.identification import identify
+from hystnarx.narx.model import PolynomialNARX, textbook_model
+from hystnarx.narx.refine import (
     _Problem,
     _records,
     _removal_costs,
@@ -16,7 +16,7 @@ from hystnarx.refine import (
     prune_free_run,
     refine_free_run,
 )
-from hystnarx.terms import parse_term
+from hystnarx.narx.terms import parse_term
 
 ARX_TERMS = ["y[k-1]", "y[k-2]", "x1[k-1]"]
 ARX_TRUE = np.array([1.5, -0.7, 0.5])

@@ -1,7 +1,7 @@
 import pytest
 
 from hystnarx.errors import TermSyntaxError
-from hystnarx.terms import (
+from hystnarx.narx.terms import (
     Cluster,
     Term,
     base_signals,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from . import _moved
 from .errors import (
     ConvergenceError,
     DataFileError,
@@ -22,21 +23,23 @@ from .errors import (
     TermSyntaxError,
 )
 
+_moved.install()  # old module paths (hystnarx.narx.model, …) keep working
+
 # The public API, imported lazily so that ``import hystnarx`` (and the CLI's --help) stays
 # fast: numba kernels compile or load only when a module that needs them is first used.
 _LAZY = {
-    "PolynomialNARX": "model",
-    "paper_model": "model",
-    "textbook_model": "model",
-    "load_model": "model",
-    "NARXIdentifier": "identification",
-    "identify": "identification",
-    "refine_free_run": "refine",
-    "prune_free_run": "refine",
-    "nrmse": "metrics",
-    "rmse": "metrics",
-    "parse_term": "terms",
-    "candidate_terms": "terms",
+    "PolynomialNARX": "narx.model",
+    "paper_model": "narx.model",
+    "textbook_model": "narx.model",
+    "load_model": "narx.model",
+    "NARXIdentifier": "narx.identification",
+    "identify": "narx.identification",
+    "refine_free_run": "narx.refine",
+    "prune_free_run": "narx.refine",
+    "nrmse": "narx.metrics",
+    "rmse": "narx.metrics",
+    "parse_term": "narx.terms",
+    "candidate_terms": "narx.terms",
     "cluster_table": "analysis",
     "equilibria": "analysis",
     "stability_interval": "analysis",

@@ -1,6 +1,6 @@
 """Steady-state analysis of polynomial NARX models: clusters, equilibria, bounding structure.
 
-This module reads a :class:`~hystnarx.model.PolynomialNARX` and derives everything from its
+This module reads a :class:`~hystnarx.narx.model.PolynomialNARX` and derives everything from its
 terms (paper §II-B and §IV-A):
 
 * cluster coefficients Σ (Def. 5, eq. 5): :func:`cluster_coefficients`, :func:`cluster_table`;
@@ -58,10 +58,10 @@ from scipy.optimize import brentq
 
 from ._validation import as_signal, check_scalar
 from .errors import InputError
-from .terms import SIGN_DOUTPUT, Cluster, Kind, Signal, Term
+from .narx.terms import SIGN_DOUTPUT, Cluster, Kind, Signal, Term
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .model import PolynomialNARX
+    from .narx.model import PolynomialNARX
 
 __all__ = [
     "BoundingStructure",
@@ -480,7 +480,7 @@ def equilibria(
 
     Examples
     --------
-    >>> from hystnarx.model import textbook_model
+    >>> from hystnarx.narx.model import textbook_model
     >>> [round(e.y, 6) for e in equilibria(textbook_model(), 1.0, regime=+1)]
     [3.0]
     """
@@ -733,7 +733,7 @@ def _refine(fun: Any, a: float, b: float) -> float:
 
 def _parse_free(free: Any, cm: _Compiled) -> Signal:
     if isinstance(free, str):
-        from .terms import parse_cluster
+        from .narx.terms import parse_cluster
 
         cl = parse_cluster(free)
         if len(cl.powers) != 1 or cl.powers[0][1] != 1:

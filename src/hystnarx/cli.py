@@ -239,7 +239,7 @@ def _stack(record: Any, names: Sequence[str]) -> Any:
 
 
 def _load_model(path: str) -> Any:
-    from .model import PolynomialNARX
+    from .narx.model import PolynomialNARX
 
     return PolynomialNARX.load(path)
 
@@ -298,7 +298,7 @@ def _configure_identify(p: argparse.ArgumentParser) -> None:
 
 def _score(model: Any, x: Any, y: Any, what: str, ui: _UI) -> float | None:
     from .errors import DivergenceError
-    from .metrics import score
+    from .narx.metrics import score
 
     try:
         return score(model, x, y, mode="free-run")["nrmse"]
@@ -318,7 +318,7 @@ def _score(model: Any, x: Any, y: Any, what: str, ui: _UI) -> float | None:
 def _run_identify(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     import numpy as np
 
-    from .identification import NARXIdentifier
+    from .narx.identification import NARXIdentifier
 
     out = _check_out(args.out, "-o")
     inputs = _split_list(args.input, "--input")
@@ -402,7 +402,7 @@ def _configure_simulate(p: argparse.ArgumentParser) -> None:
 def _run_simulate(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     import numpy as np
 
-    from .metrics import nrmse, rmse
+    from .narx.metrics import nrmse, rmse
 
     out = _check_out(args.out, "-o")
     plot = _check_plot(args.plot)
@@ -698,7 +698,7 @@ def _read_sysidentpy_codes(path: str) -> tuple[Any, Any]:
     configure=_configure_import_sysidentpy,
 )
 def _run_import_sysidentpy(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
-    from .interop import from_sysidentpy
+    from .narx.interop import from_sysidentpy
 
     out = _check_out(args.out, "-o")
     codes, theta = _read_sysidentpy_codes(args.codes)
@@ -744,7 +744,7 @@ def _run_compensate(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
 
     from .data import save_columns
     from .inverse import InverseCompensator, InverseFlag
-    from .metrics import nrmse, rmse
+    from .narx.metrics import nrmse, rmse
 
     out = _check_out(args.out, "-o")
     model = _load_model(args.model)
@@ -1017,7 +1017,7 @@ def _configure_plants(p: argparse.ArgumentParser) -> None:
     configure=_configure_plants,
 )
 def _run_plants(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
-    from .model import paper_model, textbook_model
+    from .narx.model import paper_model, textbook_model
     from .plants.circuit import PRESETS
 
     rows: list[dict[str, Any]] = [
@@ -1032,9 +1032,9 @@ def _run_plants(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         {"name": "daq", "class": "hystnarx.plants.daq.DAQ",
          "description": "wrapper: any plant seen through a 16-bit DAQ (quantised, clipped, "
                         "measurement noise)"},
-        {"name": "model:eq13", "class": "hystnarx.model.paper_model",
+        {"name": "model:eq13", "class": "hystnarx.narx.model.paper_model",
          "description": f"the paper's identified model, eq. 13: {paper_model().equation()}"},
-        {"name": "model:textbook", "class": "hystnarx.model.textbook_model",
+        {"name": "model:textbook", "class": "hystnarx.narx.model.textbook_model",
          "description": f"textbook hysteretic NARX (READING §2): {textbook_model().equation()}"},
     ]
     width = max(len(r["name"]) for r in rows)
@@ -1149,7 +1149,7 @@ def _loop_plant(name: str, fs: float, daq: bool) -> Any:
 
         plant = HystereticCircuit(preset=name.split(":", 1)[1], fs=fs)
     else:
-        from .model import paper_model, textbook_model
+        from .narx.model import paper_model, textbook_model
 
         model = paper_model() if name == "model:eq13" else textbook_model()
         plant = model.as_plant(fs=fs)
@@ -1187,7 +1187,7 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
             raise InputError("--model", "makes no sense with --no-compensation")
     else:
         from .inverse import InverseCompensator
-        from .model import paper_model
+        from .narx.model import paper_model
 
         model = paper_model() if args.model is None else _load_model(args.model)
         compensator = InverseCompensator(model, sign_mode=args.sign_mode, u_min=args.u_min,

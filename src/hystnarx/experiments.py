@@ -34,13 +34,13 @@ from .control import PID, identify_tf, simc, tune_pid, validate_tf
 from .control.loop import LoopResult, closed_loop
 from .control.tf import TransferFunction
 from .errors import ConvergenceError, HystnarxError, InputError
-from .identification import identify
 from .inverse import InverseCompensator, derive_inverse
-from .metrics import nrmse
-from .model import PolynomialNARX
+from .narx.identification import identify
+from .narx.metrics import nrmse
+from .narx.model import PolynomialNARX
+from .narx.refine import refine_free_run
 from .plants.circuit import PRESETS, HystereticCircuit
 from .plants.daq import DAQ
-from .refine import refine_free_run
 from .report import Report, terminal_table, write_metrics_json
 from .signals import filtered_noise, paper_reference, staircase, triangle
 

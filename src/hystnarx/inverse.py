@@ -24,7 +24,7 @@ every sign branch ``s, σ ∈ {+1, −1, 0}`` and the branch whose solution repr
 assumed signs is kept). See :class:`InverseCompensator` for the selection rules, the
 actuator limits, and the guard for divisions by small signals (Example 8, eq. 12).
 
-The derived law is lowered to flat arrays (like :class:`hystnarx._kernels.TermTable`) and
+The derived law is lowered to flat arrays (like :class:`hystnarx.narx.lowered.TermTable`) and
 evaluated by one generic compiled kernel, :func:`inverse_step`, for every model.
 """
 
@@ -39,11 +39,11 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from ._kernels import n_signal_rows, signal_row
 from ._validation import as_inputs, as_signal, check_choice, check_scalar
 from .errors import InputError, NotInvertibleError
-from .model import PolynomialNARX
-from .terms import Factor, Kind, Signal, Term
+from .narx.lowered import n_signal_rows, signal_row
+from .narx.model import PolynomialNARX
+from .narx.terms import Factor, Kind, Signal, Term
 
 __all__ = [
     "CompiledInverse",
@@ -346,7 +346,7 @@ def derive_inverse(
 
     Examples
     --------
-    >>> from hystnarx.model import paper_model
+    >>> from hystnarx.narx.model import paper_model
     >>> print(derive_inverse(paper_model(), sign_mode="previous").equation())  # doctest: +SKIP
     x1[k] = (yref[k+1] - 0.3790*yref[k] - 0.2166*s[k] - ... ) / 0.2721, where s[k] = ...
     """
@@ -909,7 +909,7 @@ class InverseCompensator:
     -----
     Timing (that of :mod:`hystnarx.plants.base`): ``y_k`` is read, then ``u_k`` is applied.
     At the first step the input increment counts as 0 (the convention of free-run
-    simulation and of :class:`~hystnarx.model.NARXPlant`), so ``s_0 = 0`` in both modes.
+    simulation and of :class:`~hystnarx.narx.model.NARXPlant`), so ``s_0 = 0`` in both modes.
     References before the first one given are held at it, as are the measured outputs
     before the first measurement and the other inputs before their first value.
     A real root nearest the previous input is chosen when the input enters with a power

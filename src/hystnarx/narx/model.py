@@ -17,22 +17,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import __version__
-from ._fileio import atomic_write_text, read_json
-from ._kernels import (
+from .. import __version__
+from .._fileio import atomic_write_text, read_json
+from .._validation import as_inputs, as_signal, check_choice, check_scalar
+from ..errors import DivergenceError, InputError, ModelFileError, TermSyntaxError
+from ..plants.base import CompiledPlant, Plant
+from .lowered import (
+    LoweredModel,
     TermTable,
     free_run_kernel,
-    n_signal_rows,
     n_step_kernel,
     narx_step,
     one_step_noise_kernel,
     pack_model,
+    plant_state,
     regressor_matrix,
     signal_matrix,
 )
-from ._validation import as_inputs, as_signal, check_choice, check_scalar
-from .errors import DivergenceError, InputError, ModelFileError, TermSyntaxError
-from .plants.base import CompiledPlant, Plant
 from .terms import Kind, Term, as_terms, max_lag_of
 
 MODEL_FORMAT = "hystnarx.PolynomialNARX"
@@ -122,6 +123,10 @@ class PolynomialNARX:
         """True when the model has noise (``e``) terms from extended least squares."""
         return any(f.signal.kind == Kind.NOISE for t in self.terms for f in t.factors)
 
+    def lowered(self) -> LoweredModel:
+        """The model in the form the compiled kernels read (:mod:`hystnarx.narx.lowered`)."""
+        return LoweredModel(self._table, self.coefficients, self.start)
+
     def coefficient(self, term: Term | str) -> float:
         """Coefficient of ``term`` (0.0 when the model does not have it)."""
         t = term if isinstance(term, Term) else Term.parse(term)
@@ -183,14 +188,7 @@ class PolynomialNARX:
         if self.has_noise_terms:
             t = self._table
             return one_step_noise_kernel(
-                S,
-                self.start,
-                t.term_start,
-                t.f_sig,
-                t.f_lag,
-                t.f_pow,
-                self.coefficients,
-                t.rows[2],
+                S, self.start, t.arrays, self.coefficients, t.layout.noise
             )
         yhat = ya.copy()
         yhat[self.start :] = regressor_matrix(self._table, S, self.start) @ self.coefficients
@@ -238,18 +236,9 @@ class PolynomialNARX:
         S = signal_matrix(y0, xa)
         t = self._table
         lim = self._limit(limit)
+        lay = t.layout
         bad = free_run_kernel(
-            S,
-            self.start,
-            n,
-            t.term_start,
-            t.f_sig,
-            t.f_lag,
-            t.f_pow,
-            self.coefficients,
-            t.rows[0],
-            t.rows[1],
-            lim,
+            S, self.start, n, t.arrays, self.coefficients, lay.sign_doutput, lay.sign_output, lim
         )
         return self._finish(S[:, 0].copy(), bad, on_divergence, lim)
 
@@ -270,19 +259,17 @@ class PolynomialNARX:
         S = Smeas.copy()
         model = self.process_model() if self.has_noise_terms else self
         t = model._table
+        lay = t.layout
         lim = self._limit(limit)
         bad = n_step_kernel(
             S,
             Smeas,
             self.start,
             horizon,
-            t.term_start,
-            t.f_sig,
-            t.f_lag,
-            t.f_pow,
+            t.arrays,
             model.coefficients,
-            t.rows[0],
-            t.rows[1],
+            lay.sign_doutput,
+            lay.sign_output,
             self.start,
             lim,
         )
@@ -492,17 +479,11 @@ class NARXPlant(Plant):
             yi = as_signal(y_initial, "y_initial", min_length=L)
             hist = yi[-L:].copy()
         self._hist = hist
-        self._params = pack_model(self.model._table, self.model.coefficients, L)
+        self._params = pack_model(self.model.lowered())
 
     def compiled(self) -> CompiledPlant:
         """Compiled step over a packed copy of the model (see :func:`narx_step`)."""
-        L = self.model.start
-        rows = n_signal_rows(1)
-        B = np.zeros((rows, L + 1))
-        B[0, 1:] = self._hist
-        B[2 * 1 + 1, 2:] = np.sign(np.diff(self._hist))
-        B[3 * 1 + 2, 1:] = np.sign(self._hist)
-        state = np.concatenate([B.reshape(-1), [1.0]])
+        state = plant_state(self.model.lowered(), self._hist)
         return CompiledPlant(narx_step, self._params, state, float(self._hist[-1]))
 
 

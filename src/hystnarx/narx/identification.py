@@ -19,9 +19,9 @@ import scipy.linalg
 from numba import njit
 from numpy.typing import ArrayLike
 
-from ._kernels import TermTable, regressor_matrix, signal_matrix
-from ._validation import as_inputs, as_signal, check_choice, check_scalar
-from .errors import InputError, RankDeficiencyError
+from .._validation import as_inputs, as_signal, check_choice, check_scalar
+from ..errors import InputError, RankDeficiencyError
+from .lowered import TermTable, regressor_matrix, signal_matrix
 from .model import PolynomialNARX
 from .terms import (
     NOISE,

@@ -45,7 +45,7 @@ simulation of the whole data stays bounded.
 each step drops the term whose removal costs least *free-run* error (estimated from the
 sensitivity Jacobian, checked by simulation, then followed by a short refinement), as
 opposed to the one-step error reduction ratio of FROLS (eq. 6–7) or the one-step backward
-pruning of :func:`hystnarx.identification.prune`.
+pruning of :func:`hystnarx.narx.identification.prune`.
 """
 
 from __future__ import annotations
@@ -59,9 +59,9 @@ from numba import njit
 from numpy.typing import ArrayLike
 from scipy.optimize import least_squares as _scipy_least_squares
 
-from ._kernels import signal_matrix
-from ._validation import as_inputs, as_signal, check_choice, check_scalar
-from .errors import ConvergenceError, InputError
+from .._validation import as_inputs, as_signal, check_choice, check_scalar
+from ..errors import ConvergenceError, InputError
+from .lowered import OUTPUT_ROW, sign, signal_matrix, term_product
 from .model import PolynomialNARX
 from .terms import Term, as_terms
 
@@ -118,13 +118,8 @@ class RefineInfo:
 
 
 @njit(cache=True)
-def _sign(v):  # pragma: no cover - compiled
-    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
-
-
-@njit(cache=True)
 def simulate_sensitivity_kernel(
-    S, start, term_start, f_sig, f_lag, f_pow, coef, sdy_row, sy_row, limit, J, want_jac
+    S, start, table, coef, sdy_row, sy_row, limit, J, want_jac
 ):  # pragma: no cover - compiled
     """Free-run samples ``start … N-1`` of ``S`` in place and, if asked, their sensitivities.
 
@@ -132,11 +127,12 @@ def simulate_sensitivity_kernel(
     rows of ``S`` are row 0 (``y``, differentiable) and the sign rows ``sdy_row`` and
     ``sy_row`` (derivative 0). Returns the first sample with ``not |ŷ| ≤ limit`` or -1.
     """
+    term_start, f_sig, f_lag, f_pow = table
     n = S.shape[0]
     nt = coef.shape[0]
     max_lag = 0
     for j in range(f_lag.shape[0]):
-        if f_sig[j] == 0 and f_lag[j] > max_lag:
+        if f_sig[j] == OUTPUT_ROW and f_lag[j] > max_lag:
             max_lag = f_lag[j]
     g = np.zeros(max_lag + 1)
     for k in range(start, n):
@@ -144,32 +140,23 @@ def simulate_sensitivity_kernel(
         for lag in range(max_lag + 1):
             g[lag] = 0.0
         for t in range(nt):
-            prod = 1.0
-            for j in range(term_start[t], term_start[t + 1]):
-                x = S[k - f_lag[j], f_sig[j]]
-                p = f_pow[j]
-                prod *= x if p == 1 else x**p
+            prod = term_product(S, k, t, 1.0, -1, table)
             acc += coef[t] * prod
             if want_jac:
                 J[k, t] = prod
                 for j in range(term_start[t], term_start[t + 1]):
-                    if f_sig[j] != 0:
+                    if f_sig[j] != OUTPUT_ROW:
                         continue
                     # ∂(term)/∂y[k-lag_j]: p·y^(p-1) times the other factors (no division)
                     p = f_pow[j]
-                    x = S[k - f_lag[j], 0]
+                    x = S[k - f_lag[j], OUTPUT_ROW]
                     d = coef[t] * (1.0 if p == 1 else p * x ** (p - 1))
-                    for i in range(term_start[t], term_start[t + 1]):
-                        if i != j:
-                            xi = S[k - f_lag[i], f_sig[i]]
-                            pi = f_pow[i]
-                            d *= xi if pi == 1 else xi**pi
-                    g[f_lag[j]] += d
-        S[k, 0] = acc
+                    g[f_lag[j]] += term_product(S, k, t, d, j, table)
+        S[k, OUTPUT_ROW] = acc
         if not (abs(acc) <= limit):
             return k
-        S[k, sdy_row] = _sign(acc - S[k - 1, 0])
-        S[k, sy_row] = _sign(acc)
+        S[k, sdy_row] = sign(acc - S[k - 1, OUTPUT_ROW])
+        S[k, sy_row] = sign(acc)
         if want_jac:
             for lag in range(1, max_lag + 1):
                 gl = g[lag]
@@ -243,8 +230,8 @@ class _Problem:
     """Residuals and Jacobian of the free-run error, evaluated together and cached."""
 
     def __init__(self, model, recs, initial, limit):
-        self.t = model._table
-        self.start = model.start
+        self.lowered = model.lowered()
+        self.start = self.lowered.start
         self.recs = recs
         self.limit = limit
         self.nt = model.n_terms
@@ -266,7 +253,8 @@ class _Problem:
         key = theta.tobytes()
         if key == self._key and (self._jac is not None or not want_jac):
             return self._res, self._jac
-        t = self.t
+        table = self.lowered.table
+        lay = table.layout
         res = np.empty(self.n_res)
         jac = np.empty((self.n_res, self.nt)) if want_jac else None
         o = 0
@@ -279,13 +267,10 @@ class _Problem:
             bad = simulate_sensitivity_kernel(
                 S,
                 self.start,
-                t.term_start,
-                t.f_sig,
-                t.f_lag,
-                t.f_pow,
+                table.arrays,
                 theta,
-                t.rows[0],
-                t.rows[1],
+                lay.sign_doutput,
+                lay.sign_output,
                 self.limit,
                 J,
                 want_jac,
@@ -418,7 +403,7 @@ def refine_free_run(
 
     Examples
     --------
-    >>> from hystnarx.identification import identify
+    >>> from hystnarx.narx.identification import identify
     >>> m0 = identify(x, y_noisy, terms=["y[k-1]", "y[k-2]", "x1[k-1]"])  # doctest: +SKIP
     >>> m1, info = refine_free_run(m0, x, y_noisy)                         # doctest: +SKIP
     >>> info.rms_final <= info.rms_initial                                 # doctest: +SKIP
@@ -552,7 +537,7 @@ class PruneStep:
     coefficients: np.ndarray
 
     def model(self, n_inputs: int | None = None) -> PolynomialNARX:
-        """This step's model as a :class:`~hystnarx.model.PolynomialNARX`."""
+        """This step's model as a :class:`~hystnarx.narx.model.PolynomialNARX`."""
         return PolynomialNARX(list(self.terms), self.coefficients, n_inputs=n_inputs)
 
 
@@ -593,7 +578,7 @@ def _removal_costs(
     and, for each column j, the best step under the constraint ``θ_j + Δ_j = 0`` is
     ``Δ^(j) = Δ* − H⁻¹e_j (θ_j + Δ*_j) / (H⁻¹)_jj``; its residual sum of squares exceeds
     that of ``Δ*`` by ``(θ_j + Δ*_j)² / (H⁻¹)_jj`` (the free-run analogue of the one-step
-    formula of :func:`hystnarx.identification.prune`). Columns are scaled to unit norm
+    formula of :func:`hystnarx.narx.identification.prune`). Columns are scaled to unit norm
     and H is inverted through a slightly regularised SVD, so collinear columns cost ≈ 0
     instead of overflowing. Returns ``(cost, steps)`` with ``steps[:, j] = Δ^(j)``.
     """

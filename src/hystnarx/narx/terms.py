@@ -37,7 +37,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import total_ordering
 
-from .errors import InputError, TermSyntaxError
+from ..errors import InputError, TermSyntaxError
 
 
 class Kind(enum.IntEnum):

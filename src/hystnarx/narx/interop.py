@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import InputError
+from ..errors import InputError
 from .model import PolynomialNARX
 from .terms import OUTPUT, Factor, Kind, Signal, Term, input_signal, parse_cluster
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import as_signal, check_same_length
-from .errors import InputError
+from .._validation import as_signal, check_same_length
+from ..errors import InputError
 
 
 def _pair(y: ArrayLike, y_hat: ArrayLike, skip: int) -> tuple[np.ndarray, np.ndarray]:
