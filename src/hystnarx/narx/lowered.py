@@ -12,9 +12,10 @@ simulated.
 
 Every kernel — free-run, n-step and one-step prediction here, the sensitivity kernel of
 :mod:`hystnarx.narx.refine`, the plant step :func:`narx_step` and the inverse law of
-:mod:`hystnarx.inverse.kernel` — evaluates terms through :func:`term_product` and signs through
-:func:`sign`. Both are inlined by numba at compile time (``inline="always"``): a plain call
-costs about 5× the time per sample of free-run (numba does not inline across dispatchers).
+:mod:`hystnarx.inverse.kernel` — evaluates terms through :func:`term_product` (one loop,
+:func:`factor_product`) and signs through :func:`sign`. These helpers are inlined by numba at
+compile time (``inline="always"``), and integer powers go through :func:`power`: a plain call,
+or numba's own ``**`` inside the inlined loop, costs about 5× the time per sample of free-run.
 Kernels that take a flat float parameter vector read the term table through
 :func:`pack_terms` / :func:`unpack_terms` (the one packing).
 """
@@ -250,27 +251,53 @@ def sign(v):  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always")
-def term_product(S, k, t, value, skip, table):  # pragma: no cover - compiled
-    """``value`` times the factors of term ``t`` read at sample ``k`` of ``S`` (eq. 4).
+def power(x, p):  # pragma: no cover - compiled
+    """``x**p`` for an integer ``p ≥ 0`` by squaring (bit for bit numba's ``x**p``).
 
-    ``S[k - lag, row]`` is factor ``(row, lag)``; factor index ``skip`` is left out (-1: none).
-    ``table`` is ``(term_start, f_sig, f_lag, f_pow)``, integer or float (packed) arrays.
+    Written out because numba's ``**`` carries error branches (negative and huge exponents)
+    that make the inlined term loop several times slower.
     """
-    term_start, f_sig, f_lag, f_pow = table
-    for j in range(int(term_start[t]), int(term_start[t + 1])):
-        if j != skip:
-            x = S[k - int(f_lag[j]), int(f_sig[j])]
-            p = int(f_pow[j])
-            value *= x if p == 1 else x**p
+    r = 1.0
+    while p != 0:
+        if p & 1:
+            r *= x
+        p >>= 1
+        x *= x
+    return r
+
+
+@njit(cache=True, inline="always")
+def factor_product(S, n_rows, k, value, first, stop, table):  # pragma: no cover - compiled
+    """``value`` times factors ``first … stop-1`` of the term table, read at sample ``k``.
+
+    ``S`` is a signal matrix flattened (samples × ``n_rows`` signal rows, C order): factor
+    ``j`` is ``S[(k - f_lag[j]) * n_rows + f_sig[j]] ** f_pow[j]`` (eq. 4). Flat, because a
+    per-step ``reshape`` costs more than a whole step of a small model. ``table`` is
+    ``(term_start, f_sig, f_lag, f_pow)``, integer or float (packed) arrays.
+    """
+    _, f_sig, f_lag, f_pow = table
+    for j in range(first, stop):
+        x = S[(k - int(f_lag[j])) * n_rows + int(f_sig[j])]
+        p = int(f_pow[j])
+        value *= x if p == 1 else power(x, p)
     return value
 
 
 @njit(cache=True, inline="always")
-def model_output(S, k, coef, table):  # pragma: no cover - compiled
-    """``Σ_t θ_t ψ_t`` at sample ``k`` (eq. 3)."""
+def term_product(S, n_rows, k, t, value, table):  # pragma: no cover - compiled
+    """``value`` times the regressor ψ_t at sample ``k`` (all factors of term ``t``)."""
+    term_start = table[0]
+    return factor_product(
+        S, n_rows, k, value, int(term_start[t]), int(term_start[t + 1]), table
+    )
+
+
+@njit(cache=True, inline="always")
+def model_output(S, n_rows, k, coef, table):  # pragma: no cover - compiled
+    """``Σ_t θ_t ψ_t`` at sample ``k`` (eq. 3) of the flat signal matrix ``S``."""
     acc = 0.0
     for t in range(coef.shape[0]):
-        acc += term_product(S, k, t, coef[t], -1, table)
+        acc += term_product(S, n_rows, k, t, coef[t], table)
     return acc
 
 
@@ -327,8 +354,10 @@ def regressor_matrix(table: TermTable, S: np.ndarray, start: int) -> np.ndarray:
 @njit(cache=True)
 def free_run_kernel(S, start, stop, table, coef, sdy_row, sy_row, limit):  # pragma: no cover
     """Simulate samples ``start … stop-1`` in place; return the first diverging index or -1."""
+    flat = S.reshape(-1)
+    n_rows = S.shape[1]
     for k in range(start, stop):
-        acc = model_output(S, k, coef, table)
+        acc = model_output(flat, n_rows, k, coef, table)
         S[k, OUTPUT_ROW] = acc
         if not (abs(acc) <= limit):
             return k
@@ -371,8 +400,9 @@ def one_step_noise_kernel(S, start, table, coef, e_row):  # pragma: no cover - c
     """One-step prediction with noise terms: ``e_k = y_k − ŷ_k`` computed recursively."""
     n = S.shape[0]
     yhat = S[:, OUTPUT_ROW].copy()
+    flat = S.reshape(-1)
     for k in range(start, n):
-        yk = model_output(S, k, coef, table)
+        yk = model_output(flat, S.shape[1], k, coef, table)
         yhat[k] = yk
         S[k, e_row] = S[k, OUTPUT_ROW] - yk
     return yhat
@@ -424,7 +454,7 @@ def narx_step(params, state, u):  # pragma: no cover - compiled
     input increment counts as 0, as in free-run. Returns ``y_{k+1}``.
     """
     m = int(params[0])
-    n_rows = int(params[1])
+    R = int(params[1])
     L = int(params[2])
     n_terms = int(params[3])
     nf = int(params[4])
@@ -432,23 +462,21 @@ def narx_step(params, state, u):  # pragma: no cover - compiled
     o = _PLANT_HEAD + n_terms + 1 + 3 * nf
     coef = params[o : o + n_terms]
     W = L + 1
-    B = state[: n_rows * W].reshape((W, n_rows))
-    c = W - 1
+    c = (W - 1) * R  # start of the current sample k in the flat buffer
     x_row = input_row(m, 1)
-    B[c, x_row] = u
-    if state[n_rows * W] != 0.0:
-        B[c, sign_dinput_row(m, 1)] = 0.0
-        state[n_rows * W] = 0.0
+    state[c + x_row] = u
+    if state[R * W] != 0.0:
+        state[c + sign_dinput_row(m, 1)] = 0.0
+        state[R * W] = 0.0
     else:
-        B[c, sign_dinput_row(m, 1)] = sign(u - B[c - 1, x_row])
-    B[c, sign_input_row(m, 1)] = sign(u)
-    acc = model_output(B, W, coef, table)  # sample k + 1 = W: factor (row, lag) is B[W - lag]
-    for col in range(W - 1):
-        for r in range(n_rows):
-            B[col, r] = B[col + 1, r]
-    for r in range(n_rows):
-        B[c, r] = 0.0
-    B[c, OUTPUT_ROW] = acc
-    B[c, sign_doutput_row(m)] = sign(acc - B[c - 1, OUTPUT_ROW])
-    B[c, sign_output_row(m)] = sign(acc)
+        state[c + sign_dinput_row(m, 1)] = sign(u - state[c - R + x_row])
+    state[c + sign_input_row(m, 1)] = sign(u)
+    acc = model_output(state, R, W, coef, table)  # sample k + 1 = W: factor (row, lag) at W - lag
+    for i in range(c):
+        state[i] = state[i + R]
+    for r in range(R):
+        state[c + r] = 0.0
+    state[c + OUTPUT_ROW] = acc
+    state[c + sign_doutput_row(m)] = sign(acc - state[c - R + OUTPUT_ROW])
+    state[c + sign_output_row(m)] = sign(acc)
     return acc

@@ -61,7 +61,7 @@ from scipy.optimize import least_squares as _scipy_least_squares
 
 from .._validation import as_inputs, as_signal, check_choice, check_scalar
 from ..errors import ConvergenceError, InputError
-from .lowered import OUTPUT_ROW, sign, signal_matrix, term_product
+from .lowered import OUTPUT_ROW, factor_product, sign, signal_matrix, term_product
 from .model import PolynomialNARX
 from .terms import Term, as_terms
 
@@ -135,12 +135,14 @@ def simulate_sensitivity_kernel(
         if f_sig[j] == OUTPUT_ROW and f_lag[j] > max_lag:
             max_lag = f_lag[j]
     g = np.zeros(max_lag + 1)
+    flat = S.reshape(-1)
+    R = S.shape[1]
     for k in range(start, n):
         acc = 0.0
         for lag in range(max_lag + 1):
             g[lag] = 0.0
         for t in range(nt):
-            prod = term_product(S, k, t, 1.0, -1, table)
+            prod = term_product(flat, R, k, t, 1.0, table)
             acc += coef[t] * prod
             if want_jac:
                 J[k, t] = prod
@@ -151,7 +153,8 @@ def simulate_sensitivity_kernel(
                     p = f_pow[j]
                     x = S[k - f_lag[j], OUTPUT_ROW]
                     d = coef[t] * (1.0 if p == 1 else p * x ** (p - 1))
-                    g[f_lag[j]] += term_product(S, k, t, d, j, table)
+                    d = factor_product(flat, R, k, d, term_start[t], j, table)
+                    g[f_lag[j]] += factor_product(flat, R, k, d, j + 1, term_start[t + 1], table)
         S[k, OUTPUT_ROW] = acc
         if not (abs(acc) <= limit):
             return k

@@ -135,11 +135,12 @@ def sign_input(i: int) -> Signal:
     return Signal(Kind.SIGN_INPUT, i)
 
 
-def _var_text(s: Signal) -> str:
+def _var_text(s: Signal, reference: bool = False) -> str:
+    y = "yref" if reference else "y"
     if s.kind in (Kind.OUTPUT, Kind.SIGN_OUTPUT):
-        return "y"
+        return y
     if s.kind == Kind.SIGN_DOUTPUT:
-        return "dy"
+        return f"d{y}"
     if s.kind == Kind.NOISE:
         return "e"
     if s.kind == Kind.SIGN_DINPUT:
@@ -147,21 +148,23 @@ def _var_text(s: Signal) -> str:
     return f"x{s.index}"
 
 
-def _lag_text(lag: int) -> str:
-    return "k" if lag == 0 else f"k-{lag}"
+def sample_text(lag: int) -> str:
+    """The sample ``lag`` steps back as text: ``k``, ``k-1``, or ``k+1`` for ``lag = -1``."""
+    return "k" if lag == 0 else (f"k+{-lag}" if lag < 0 else f"k-{lag}")
 
 
-def _signal_text(s: Signal, lag: int | None) -> str:
-    var = _var_text(s)
+def _signal_text(s: Signal, lag: int | None, reference: bool = False) -> str:
+    var = _var_text(s, reference)
     if lag is not None:
-        var = f"{var}[{_lag_text(lag)}]"
+        var = f"{var}[{sample_text(lag)}]"
     return f"sign({var})" if s.is_sign else var
 
 
-def _signal_latex(s: Signal, lag: int) -> str:
-    sub = "k" if lag == 0 else f"k-{lag}"
+def _signal_latex(s: Signal, lag: int, reference: bool = False) -> str:
+    sub = sample_text(lag)
+    y = r"y_{\mathrm{ref}," + sub + "}" if reference else f"y_{{{sub}}}"
     if s.kind == Kind.OUTPUT:
-        return f"y_{{{sub}}}"
+        return y
     if s.kind == Kind.NOISE:
         return f"e_{{{sub}}}"
     if s.kind == Kind.INPUT:
@@ -169,10 +172,29 @@ def _signal_latex(s: Signal, lag: int) -> str:
     if s.kind == Kind.SIGN_INPUT:
         return rf"\operatorname{{sign}}(x_{{{s.index},{sub}}})"
     if s.kind == Kind.SIGN_OUTPUT:
-        return rf"\operatorname{{sign}}(y_{{{sub}}})"
+        return rf"\operatorname{{sign}}({y})"
     if s.kind == Kind.SIGN_DINPUT:
         return rf"\operatorname{{sign}}(\Delta x_{{{s.index},{sub}}})"
-    return rf"\operatorname{{sign}}(\Delta y_{{{sub}}})"
+    return rf"\operatorname{{sign}}(\Delta {y})"
+
+
+def render_power(text: str, power: int, *, latex: bool = False) -> str:
+    """``text`` raised to ``power`` (``x^2`` or ``x^{2}``; unchanged for power 1)."""
+    if power == 1:
+        return text
+    return f"{text}^{{{power}}}" if latex else f"{text}^{power}"
+
+
+def render_factor(factor: Factor, *, latex: bool = False, reference: bool = False) -> str:
+    """Text or LaTeX of ``factor``; ``reference=True`` writes the output as the reference.
+
+    Lags may be negative (samples ahead: ``y[k+1]``), as in the inverse law (eq. 16), where
+    output values are references ``yref`` (``y_{ref,k+1}``).
+    """
+    if latex:
+        return render_power(_signal_latex(factor.signal, factor.lag, reference), factor.power,
+                            latex=True)
+    return render_power(_signal_text(factor.signal, factor.lag, reference), factor.power)
 
 
 @total_ordering
@@ -197,13 +219,11 @@ class Factor:
             raise InputError("lag", "noise terms need lag ≥ 1")
 
     def __str__(self) -> str:
-        text = _signal_text(self.signal, self.lag)
-        return text if self.power == 1 else f"{text}^{self.power}"
+        return render_factor(self)
 
     def latex(self) -> str:
         """LaTeX form of the factor."""
-        text = _signal_latex(self.signal, self.lag)
-        return text if self.power == 1 else f"{text}^{{{self.power}}}"
+        return render_factor(self, latex=True)
 
     def _key(self) -> tuple:
         return (self.signal._key(), self.lag, self.power)
