@@ -1,14 +1,14 @@
-"""Speed of the closed loop of Fig. 5 (hystnarx.control.loop).
+"""Speed of the closed loop of Fig. 5 (hystnarx.closedloop).
 
 Figures (best of ``--repeat`` runs after a warm-up, so numba compilation is excluded; the
 first-call time is printed apart):
 
-* batch throughput of :func:`~hystnarx.control.loop.closed_loop` with inverse compensator
+* batch throughput of :func:`~hystnarx.closedloop.closed_loop` with inverse compensator
   + PID + the eq. 13 model as plant (``paper_model().as_plant()``, compensator derived from
   the same model, PI ``kp=0.5, ki=0.2, dt=1``) on ≥ 1 M samples — target ≥ 1 M samples/s;
 * the breakdown of that loop into its three compiled steps (plant ``narx_step``, inverse
   ``inverse_step``, ``pid_step``), each driven alone by a numba loop over the same signals;
-* median latency of one online :meth:`~hystnarx.control.loop.LoopController.step`
+* median latency of one online :meth:`~hystnarx.closedloop.LoopController.step`
   (compensator + PID) — target ≤ 10 µs;
 * for information, the same batch throughput with the DAQ-wrapped hysteretic circuit as
   plant (compensator from eq. 13, PI as above).
@@ -31,7 +31,7 @@ import time
 import numpy as np
 from numba import njit
 
-from hystnarx.control.loop import LoopController, closed_loop
+from hystnarx.closedloop import LoopController, closed_loop
 from hystnarx.control.pid import PID
 from hystnarx.inverse import InverseCompensator
 from hystnarx.narx.model import paper_model

@@ -8,7 +8,6 @@ and a few cases go through a subprocess to prove the real exit status.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import json
 import subprocess
 import sys
@@ -26,8 +25,6 @@ from hystnarx.narx.model import PolynomialNARX, paper_model
 
 CLUSTERS = "y,x1,sign(dx1),sign(dy),y*sign(dy),y*sign(dx1)*sign(dy)"
 FS = 800.0
-HAS_INVERSE = importlib.util.find_spec("hystnarx.inverse") is not None
-HAS_ANALYSIS = importlib.util.find_spec("hystnarx.analysis") is not None
 
 
 def run_cli(*args: object, cwd: Path) -> subprocess.CompletedProcess:
@@ -94,8 +91,6 @@ def test_round_trip_csv_subprocess(files: Path, tmp_path: Path) -> None:
     assert rec.names == ["u", "y", "y_sim"] and rec.fs == FS
     np.testing.assert_allclose(rec.column("y_sim"), rec.column("y"), atol=1e-9)
 
-    if not HAS_ANALYSIS:
-        pytest.skip("hystnarx.analysis is not there yet: analyze/invert/compensate skipped")
     fig = tmp_path / "h.png"
     res = one_json(run_cli("analyze", model_file, "--x-range", "-20", "20", "--plot", fig,
                            "--json", cwd=tmp_path))
@@ -105,8 +100,6 @@ def test_round_trip_csv_subprocess(files: Path, tmp_path: Path) -> None:
     assert (lo, hi) == pytest.approx((-1.8687, 4.1498), abs=2e-4)
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
-    if not HAS_INVERSE:
-        pytest.skip("hystnarx.inverse is not there yet: invert/compensate skipped")
     res = one_json(run_cli("invert", model_file, "--input", "u", "--sign-mode", "previous",
                            "--json", cwd=tmp_path))
     assert res["lead"] == 1 and res["degree"] == 1
@@ -143,8 +136,6 @@ def test_round_trip_mat(files: Path, tmp_path: Path, capsys) -> None:
     out = capsys.readouterr()
     assert json.loads(out.out)["nrmse"] < 1e-9 and out.err == ""  # quiet: no progress
 
-    if not HAS_INVERSE:
-        pytest.skip("hystnarx.inverse is not there yet")
     assert main(["invert", str(model_file), "--input", "force", "--latex"]) == 0
     assert r"\frac{y_{\mathrm{ref},k+1}" in capsys.readouterr().out
 
@@ -211,8 +202,6 @@ def test_plants_and_help(capsys) -> None:
 
 
 def test_loop_on_builtin_plant(tmp_path: Path, capsys) -> None:
-    if importlib.util.find_spec("hystnarx.control.loop") is None:
-        pytest.skip("hystnarx.control.loop is not there yet")
     out = tmp_path / "loop.csv"
     assert main(["loop", "--plant", "model:textbook", "--model", str(_textbook(tmp_path)),
                  "--reference", "step:1.5", "--duration", "0.5", "-o", str(out), "--json",
@@ -256,16 +245,6 @@ def test_reproduce_wiring(monkeypatch, tmp_path: Path, capsys) -> None:
     assert seen["out_dir"] == out and seen["progress"] is False
     assert seen["config"] == experiments.ReproduceConfig.quick(preset="table1", seed=3)
     assert main(["reproduce", "--seed", "-1"]) == 2
-
-
-def test_lazy_import_reports_a_missing_module(tmp_path: Path, monkeypatch) -> None:
-    with pytest.raises(cli.CLIError, match=r"needs the module hystnarx\.not_there_yet"):
-        cli._require("hystnarx.not_there_yet", "later")
-    # a module that exists but whose own import is broken is a bug, not a missing feature
-    (tmp_path / "broken_mod_for_cli_test.py").write_text("import no_such_dependency_xyz\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    with pytest.raises(ModuleNotFoundError, match="no_such_dependency_xyz"):
-        cli._require("broken_mod_for_cli_test", "later")
 
 
 # ========================================================================== bad inputs

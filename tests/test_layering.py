@@ -8,7 +8,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "src" / "hystnarx"
 
 LAYER = {
-    "errors": 0, "_validation": 0, "_fileio": 0, "_progress": 0, "_moved": 0,
+    "errors": 0, "_validation": 0, "_fileio": 0, "_progress": 0, "_moved": 0, "compiled": 0,
     "signals": 1, "control.tf": 1, "control.pid": 1, "control.tuning": 1,
     "control.stepinfo": 1,
     "plants": 2, "plants.base": 2, "plants.circuit": 2, "plants.daq": 2, "plants.boucwen": 2,
@@ -17,7 +17,7 @@ LAYER = {
     "narx": 4, "narx.terms": 4, "narx.lowered": 4, "narx.model": 4, "narx.identification": 4,
     "narx.metrics": 4, "narx.interop": 4, "narx.refine": 4,
     "analysis": 5, "inverse": 5, "inverse.law": 5, "inverse.kernel": 5, "inverse.compensator": 5,
-    "control": 6, "control.loop": 6,
+    "control": 1, "closedloop": 6,
     "plotting": 7, "report": 7, "experiments": 7,
     "cli": 8, "__main__": 8,
 }

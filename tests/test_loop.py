@@ -1,4 +1,4 @@
-"""Tests of the closed loop of Fig. 5 (hystnarx.control.loop).
+"""Tests of the closed loop of Fig. 5 (hystnarx.closedloop).
 
 The compiled batch loop is checked against a plain Python loop of the online pieces
 (``PID.step``, ``InverseCompensator.step``, ``Plant.step``), the online
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hystnarx.control.loop import LoopController, LoopResult, closed_loop
+from hystnarx.closedloop import LoopController, LoopResult, closed_loop
 from hystnarx.control.pid import PID
 from hystnarx.errors import DivergenceError, InputError
 from hystnarx.inverse import InverseCompensator

@@ -22,6 +22,7 @@ MOVED = {
     "hystnarx.refine": "hystnarx.narx.refine",
     "hystnarx.metrics": "hystnarx.narx.metrics",
     "hystnarx.interop": "hystnarx.narx.interop",
+    "hystnarx.control.loop": "hystnarx.closedloop",
 }
 
 

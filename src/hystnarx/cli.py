@@ -32,7 +32,6 @@ prints its human report through ``ui.say``.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import math
 import sys
@@ -144,19 +143,6 @@ def _jsonable(obj: Any) -> Any:
     if callable(tolist):
         return _jsonable(tolist())
     return str(obj)
-
-
-def _require(module: str, command: str) -> Any:
-    """Import ``module`` for ``command``, or a one-line error when it is not there (yet)."""
-    try:
-        return importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name and (exc.name == module or module.startswith(exc.name + ".")):
-            raise CLIError(
-                f"'{PROG} {command}' needs the module {module}, which this installation of "
-                f"hystnarx {__version__} does not provide yet"
-            ) from None
-        raise
 
 
 def _check_out(path: str | None, option: str) -> Path | None:
@@ -1172,7 +1158,7 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
 
     out = _check_out(args.out, "-o")
     plot = _check_plot(args.plot)
-    loop = _require("hystnarx.control.loop", "loop")
+    from . import closedloop as loop
     from .control.pid import PID
 
     fs = args.sample_rate
@@ -1258,7 +1244,7 @@ def _configure_reproduce(p: argparse.ArgumentParser) -> None:
     configure=_configure_reproduce,
 )
 def _run_reproduce(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
-    experiments = _require("hystnarx.experiments", "reproduce")
+    from . import experiments
     if args.seed < 0:
         raise InputError("--seed", f"must be a non-negative integer, got {args.seed}")
     make = experiments.ReproduceConfig.quick if args.quick else experiments.ReproduceConfig

@@ -30,8 +30,8 @@ from . import plotting
 from ._progress import Progress
 from ._validation import check_choice, check_scalar
 from .analysis import bounding_structure, hysteresis_check, stability_interval
+from .closedloop import LoopResult, closed_loop
 from .control import PID, identify_tf, simc, tune_pid, validate_tf
-from .control.loop import LoopResult, closed_loop
 from .control.tf import TransferFunction
 from .errors import ConvergenceError, HystnarxError, InputError
 from .inverse import InverseCompensator, derive_inverse

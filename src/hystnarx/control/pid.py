@@ -36,12 +36,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Any, Literal, NamedTuple
+from typing import Any, Literal
 
 import numpy as np
 from numba import njit
 
 from .._validation import check_choice, check_scalar
+from ..compiled import CompiledStep
 from ..errors import InputError
 from .tf import TransferFunction
 
@@ -160,22 +161,7 @@ def pid_step(params, state, r, y):  # pragma: no cover - compiled
     return u
 
 
-class CompiledPID(NamedTuple):
-    """A PID in the form compiled closed loops drive.
-
-    Attributes
-    ----------
-    step : numba dispatcher
-        ``step(params, state, r, y) -> u``; mutates ``state``.
-    params : ndarray of float64
-        ``[kp, ki, kd, dt, tf, u_min, u_max, anti_windup code, kt, b, c]``.
-    state : ndarray of float64
-        ``[integrator, derivative, previous c·r − y, initialised flag]`` (a copy).
-    """
-
-    step: Any
-    params: np.ndarray
-    state: np.ndarray
+CompiledPID = CompiledStep  # step(params, state, r, y) -> u (hystnarx.compiled)
 
 
 class PID:

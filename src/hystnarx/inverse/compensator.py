@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import enum
 import math
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import as_inputs, as_signal, check_scalar
+from ..compiled import CompiledStep
 from ..errors import InputError
 from ..narx.model import PolynomialNARX
 from .kernel import compensate_kernel, initial_state, inverse_step, law_step, lower
@@ -44,26 +45,7 @@ class InverseFlag(enum.IntFlag):
     INCONSISTENT = 4
 
 
-class CompiledInverse(NamedTuple):
-    """The compensator in a form compiled closed loops can call.
-
-    Attributes
-    ----------
-    step : numba dispatcher
-        :func:`inverse_step` — ``step(params, state, r_next, y_meas) -> u``; mutates ``state``.
-    params : ndarray of float64
-        Constant parameters (the lowered law and the actuator settings).
-    state : ndarray of float64
-        A copy of the compensator's current state (owned by the caller). The status flag of
-        the last step is ``state[flag_index]``.
-    flag_index : int
-        Where the last status flag (:class:`InverseFlag` bits) sits in ``state``.
-    """
-
-    step: Any
-    params: np.ndarray
-    state: np.ndarray
-    flag_index: int
+CompiledInverse = CompiledStep  # step(params, state, r_next, y) -> u, flag_index (compiled.py)
 
 
 class InverseCompensator:
@@ -330,7 +312,10 @@ class InverseCompensator:
                 f"{self.model.n_inputs} inputs (use step(..., other_inputs=...))",
             )
         return CompiledInverse(
-            inverse_step, self._params.copy(), self._state.copy(), self._rows * self._width + 1
+            inverse_step,
+            self._params.copy(),
+            self._state.copy(),
+            flag_index=self._rows * self._width + 1,
         )
 
     def __repr__(self) -> str:

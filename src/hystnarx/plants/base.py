@@ -17,34 +17,15 @@ returns the new output, with its parameter vector and a fresh copy of the reset 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
 from .._validation import as_signal
+from ..compiled import CompiledStep
 
-
-class CompiledPlant(NamedTuple):
-    """A plant in a form compiled loops can drive.
-
-    Attributes
-    ----------
-    step : numba dispatcher
-        ``step(params, state, u) -> y_next``; mutates ``state``.
-    params : ndarray of float64
-        Constant parameters read by ``step``.
-    state : ndarray of float64
-        The reset state (a copy owned by the caller).
-    y0 : float
-        The output at the reset state.
-    """
-
-    step: Any
-    params: np.ndarray
-    state: np.ndarray
-    y0: float
+CompiledPlant = CompiledStep  # step(params, state, u) -> y_next, with y0 (hystnarx.compiled)
 
 
 # Not cached on disk: its first argument is a dispatcher, possibly a closure made at run

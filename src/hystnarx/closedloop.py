@@ -12,8 +12,9 @@ At every sample ``k``::
     y_{k+1}  = plant(u_k)
 
 The batch loop (:func:`closed_loop`) is one compiled kernel driving the compiled forms of the
-plant, the PID and the compensator; :class:`LoopController` is the online controller
-(compensator + PID) for use at every sample of a real rig.
+plant, the PID and the compensator (each a :class:`~hystnarx.compiled.CompiledStep`);
+:class:`LoopController` is the online controller (compensator + PID) for use at every sample
+of a real rig.
 """
 
 from __future__ import annotations
@@ -26,14 +27,14 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from .._validation import as_signal, check_scalar, make_rng
-from ..errors import DivergenceError, InputError
-from ..plants.base import Plant
-from .pid import PID
-from .stepinfo import StepInfo, step_info, tracking_error
+from ._validation import as_signal, check_scalar, make_rng
+from .control.pid import PID
+from .control.stepinfo import StepInfo, step_info, tracking_error
+from .errors import DivergenceError, InputError
+from .plants.base import Plant
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..inverse import InverseCompensator
+    from .inverse import InverseCompensator
 
 
 @njit(cache=True)
