@@ -56,3 +56,68 @@ def test_no_upward_imports(path):
         key = target if target in LAYER else target.rsplit(".", 1)[0]
         assert key in LAYER, f"{mod} imports unknown module {target}"
         assert LAYER[key] <= LAYER[mod], f"{mod} (layer {LAYER[mod]}) imports {target}"
+
+
+def _package_of(module: str) -> str:
+    """The package a module belongs to ("" for the top-level package)."""
+    path = ROOT.joinpath(*module.split("."))
+    return module if path.is_dir() else module.rpartition(".")[0]
+
+
+def _private_uses(path: Path) -> list[tuple[str, str, int]]:
+    """``(module, private name, line)`` for every private name taken from another module."""
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    package = parts[:-1]
+    bound: dict[str, str] = {}  # local name -> our module it refers to
+    uses = []
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if not (isinstance(node, ast.ImportFrom) and node.level):
+            continue
+        base = package[: len(package) - node.level + 1]
+        source = ".".join([*base, *(node.module.split(".") if node.module else [])])
+        for alias in node.names:
+            target = f"{source}.{alias.name}".strip(".")
+            if ROOT.joinpath(*target.split(".")).with_suffix(".py").exists() or ROOT.joinpath(
+                *target.split(".")
+            ).is_dir():
+                bound[alias.asname or alias.name] = target  # a module
+                leaf = target.rpartition(".")[2]
+                if leaf.startswith("_") and not leaf.startswith("__"):
+                    uses.append((target.rpartition(".")[0], leaf, node.lineno))
+            elif alias.name.startswith("_") and not alias.name.startswith("__"):
+                uses.append((source, alias.name, node.lineno))
+    for node in ast.walk(tree):
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in bound
+            and node.attr.startswith("_")
+            and not node.attr.startswith("__")
+        ):
+            uses.append((bound[node.value.id], node.attr, node.lineno))
+    return uses
+
+
+@pytest.mark.parametrize("path", MODULES, ids=[_module_name(p) for p in MODULES])
+def test_private_names_stay_in_their_package(path):
+    """A module's ``_private`` names are used only inside that module's package."""
+    mod = _module_name(path)
+    here = _package_of(mod) if mod else ""
+    for owner, name, line in _private_uses(path):
+        owner_pkg = _package_of(owner) if owner else ""
+        inside = here == owner_pkg or here.startswith(owner_pkg + ".") or not owner_pkg
+        assert inside, f"{mod}:{line} uses {owner}.{name}, private to package {owner_pkg!r}"
+
+
+def test_private_name_check_sees_a_violation(tmp_path, monkeypatch):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    (tmp_path / "a" / "m.py").write_text("def _hidden():\n    pass\n")
+    (tmp_path / "b" / "n.py").write_text(
+        "from ..a.m import _hidden\nfrom ..a import m\nm._hidden()\n"
+    )
+    monkeypatch.setitem(globals(), "ROOT", tmp_path)
+    uses = _private_uses(tmp_path / "b" / "n.py")
+    assert [(o, n) for o, n, _ in uses] == [("a.m", "_hidden"), ("a.m", "_hidden")]
+    assert _package_of("a.m") == "a" and _package_of("b.n") == "b"
