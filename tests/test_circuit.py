@@ -100,7 +100,7 @@ def test_dc_characteristic_s_shaped_for_table1():
     assert lo == pytest.approx(-0.107, abs=1e-3) and hi == pytest.approx(0.107, abs=1e-3)
     du = np.diff(dc.u)
     assert (du < 0).any() and (du > 0).any()  # non-monotone: S-shaped
-    # the outer branches v = (u ± 2.15) / 1.159 (READING.md §5)
+    # the outer branches v = (u ± 2.15) / 1.159 (docs/circuit.md)
     upper = dc.v > 2.0
     np.testing.assert_allclose(dc.v[upper], (dc.u[upper] + 2.15) / 1.159, atol=3e-3)
     exact = (dc.u[upper] + 3.5e3 * 13.5 / 22e3) / (1 + 3.5e3 / 22e3)
@@ -286,3 +286,13 @@ def test_refining_substeps_changes_nothing(preset):
     coarse = HystereticCircuit(preset=preset, substeps=1, refine_levels=20).simulate(u)
     np.testing.assert_allclose(y, fine, atol=1e-8)
     np.testing.assert_allclose(coarse, fine, atol=1e-8)
+
+
+def test_default_preset_agrees_between_circuit_and_dc_characteristic():
+    from hystnarx.plants.circuit import DEFAULT_PRESET, CircuitParameters, dc_characteristic
+
+    default = CircuitParameters.preset(DEFAULT_PRESET)
+    assert HystereticCircuit().params == default
+    np.testing.assert_array_equal(
+        dc_characteristic().u, dc_characteristic(HystereticCircuit().params).u
+    )

@@ -15,7 +15,7 @@ LAYER = {
     "plants.spice": 2,
     "data": 3, "datasets": 3,
     "narx": 4, "narx.terms": 4, "narx.lowered": 4, "narx.model": 4, "narx.identification": 4,
-    "narx.metrics": 4, "narx.interop": 4, "narx.refine": 4,
+    "narx.metrics": 1, "narx.interop": 4, "narx.refine": 4,  # metrics: used by control.tf
     "analysis": 5, "inverse": 5, "inverse.law": 5, "inverse.kernel": 5, "inverse.compensator": 5,
     "control": 1, "closedloop": 6,
     "plotting": 7, "report": 7, "experiments": 7,

@@ -25,7 +25,7 @@ EQ17 = TransferFunction([0.01592, 0.05524], [1.0, 0.142, 0.05544], time_unit="sa
 
 
 def test_pidtune_default_pi():
-    """pidtune(1/(s+1)^3, 'PI') → Kp 1.14, Ki 0.454, ωc 0.5205 rad/s, PM 60° (READING §6)."""
+    """pidtune(1/(s+1)^3, 'PI') → Kp 1.14, Ki 0.454, ωc 0.5205 rad/s, PM 60° (MathWorks docs)."""
     g, info = tune_pid(P3, controller="PI")
     assert g.kp == pytest.approx(1.14, rel=0.03)
     assert g.ki == pytest.approx(0.454, rel=0.03)

@@ -1021,7 +1021,7 @@ def _run_plants(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         {"name": "model:eq13", "class": "hystnarx.narx.model.paper_model",
          "description": f"the paper's identified model, eq. 13: {paper_model().equation()}"},
         {"name": "model:textbook", "class": "hystnarx.narx.model.textbook_model",
-         "description": f"textbook hysteretic NARX (READING §2): {textbook_model().equation()}"},
+         "description": f"textbook NARX (docs/analysis.md): {textbook_model().equation()}"},
     ]
     width = max(len(r["name"]) for r in rows)
     for r in rows:
@@ -1035,7 +1035,7 @@ def _run_plants(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
 #: Default sample rate of ``loop`` (the paper's 800 Hz).
 FS_DEFAULT = 800.0
 _LOOP_PLANTS = ("circuit:paper-dynamics", "circuit:table1", "model:eq13", "model:textbook")
-#: Table 2's software-tuned gains (read in sample time, READING §4).
+#: Table 2's software-tuned gains (read in sample time; docs/circuit.md).
 # Default PI in sample time: the margin-tuned design `hystnarx reproduce` reaches on the
 # built-in circuit (Kp 0.31, Ki 0.69); the paper's Table 2 gains (3.27, 0.35, 7.69) belong to
 # its own circuit and destabilise ours. `hystnarx tune -o gains.json` designs for a given TF.

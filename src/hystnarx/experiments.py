@@ -44,7 +44,7 @@ from .plants.daq import DAQ
 from .report import Report, terminal_table, write_metrics_json
 from .signals import filtered_noise, paper_reference, staircase, triangle
 
-#: The paper's numbers (READING.md §2–§4).
+#: The paper's numbers (Pereira et al. 2019: eq. 13, eq. 15, eq. 17, Table 2, Fig. 10).
 PAPER = {
     "narx_validation_nrmse": 0.1263,
     "tf_validation_nrmse": 0.0390,

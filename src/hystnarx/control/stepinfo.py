@@ -1,7 +1,7 @@
 """Step-response characteristics (like MATLAB ``stepinfo``) and tracking errors.
 
 The paper's Table 2 reports rise time, settling time and steady-state error of 2 V steps,
-and Fig. 10 a tracking RMSE. The definitions follow MATLAB's ``stepinfo`` (READING §6),
+and Fig. 10 a tracking RMSE. The definitions follow MATLAB's ``stepinfo`` (MathWorks documentation),
 measured *relative to the initial value*, so that a step from 1 V to 3 V has the same rise
 and settling times as one from 0 V to 2 V (python-control 0.10 scales by ``y_final`` alone
 and gets this wrong):

@@ -5,7 +5,7 @@ approximates it by a second-order transfer function (§III-C end, §IV-D, eq. 17
 
     H(s) = (0.01592 s + 0.05524) / (s² + 0.142 s + 0.05544)
 
-whose time unit the paper does not state (READING §4: read in samples, Ts = 1, it matches
+whose time unit the paper does not state (docs/circuit.md: read in samples, Ts = 1, it matches
 Table 2 in order of magnitude). :class:`TransferFunction` therefore carries its time unit,
 ``"s"`` (seconds) or ``"samples"`` (one unit = one sample period), and converts between them
 with :meth:`TransferFunction.to_seconds` (``s_samples = s_seconds / fs``).
@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import as_signal, check_choice, check_same_length, check_scalar
 from ..errors import ConvergenceError, HystnarxError, InputError
+from ..narx.metrics import nrmse  # eq. 8, one definition for models and TFs
 
 TimeUnit = Literal["s", "samples"]
 _TIME_UNITS = ("s", "samples")
@@ -53,25 +54,6 @@ def _as_coeffs(x: ArrayLike, name: str) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise InputError(name, "contains NaN or infinite coefficients")
     return arr
-
-
-def nrmse(y: ArrayLike, y_hat: ArrayLike) -> float:
-    """Normalized RMSE of the paper's eq. 8: ``sqrt(Σ(y − ŷ)²) / sqrt(Σ(y − ȳ)²)``.
-
-    0 is a perfect fit; 1 is no better than the mean of ``y``.
-
-    Raises
-    ------
-    InputError
-        If the lengths differ or ``y`` is constant (the normalisation vanishes).
-    """
-    y = as_signal(y, "y")
-    y_hat = as_signal(y_hat, "y_hat")
-    check_same_length(y=y, y_hat=y_hat)
-    den = float(np.sqrt(np.sum((y - y.mean()) ** 2)))
-    if den == 0.0:
-        raise InputError("y", "is constant; the normalized RMSE (eq. 8) is undefined")
-    return float(np.sqrt(np.sum((y - y_hat) ** 2)) / den)
 
 
 def _pade(delay: float, order: int) -> tuple[np.ndarray, np.ndarray]:

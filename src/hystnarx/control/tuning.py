@@ -1,7 +1,7 @@
 """PID tuning on an identified transfer function (paper §IV-B–D, Table 2).
 
 :func:`tune_pid` is a frequency-domain loop-shaping tuner in the spirit of MATLAB's
-``pidtune`` (READING §6). For a crossover frequency ``ω_c`` and a target phase margin
+``pidtune`` (MathWorks documentation). For a crossover frequency ``ω_c`` and a target phase margin
 ``φ_m`` the controller must satisfy ``C(jω_c) P(jω_c) = −exp(jφ_m)``, i.e.
 
     |C(jω_c)| = 1/|P(jω_c)|,   ∠C(jω_c) = ψ = φ_m − 180° − ∠P(jω_c).
@@ -15,7 +15,7 @@
 
 With ``crossover=None`` the crossover is the one that maximises the integral gain ``K_i``
 (``K_p`` for P/PD) among those that meet the phase margin with a stable closed loop — this
-lands within about 1 % of pidtune's default on MathWorks' example (READING §6).
+lands within about 1 % of pidtune's default on MathWorks' example (its documentation).
 
 When a *fixed* crossover cannot reach the target (a PI can only lag, so it cannot reach 60°
 where the plant's own phase margin is below 60°), the tuner does what reproduces pidtune's

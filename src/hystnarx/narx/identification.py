@@ -510,6 +510,42 @@ class NARXIdentifier:
         return [*chosen, *noise_terms], full, err
 
 
-def identify(x: ArrayLike, y: ArrayLike, **options) -> PolynomialNARX:
-    """Convenience wrapper: ``NARXIdentifier(**options).fit(x, y).model_``."""
-    return NARXIdentifier(**options).fit(x, y).model_
+def identify(
+    x: ArrayLike,
+    y: ArrayLike,
+    *,
+    terms: Sequence[Term | str] | None = None,
+    clusters: Sequence[Cluster | str] | None = None,
+    degree: int = 2,
+    y_lags: int | Sequence[int] = 1,
+    x_lags: int | Sequence[int] = 1,
+    sign_signals: Sequence[str] = ("dx", "dy"),
+    constant: bool = True,
+    selection: str = "frols",
+    criterion: str = "aic",
+    max_terms: int | None = None,
+    rule: str = "first-minimum",
+    prune: bool = True,
+    noise_lags: int = 0,
+    els_iterations: int = 10,
+) -> PolynomialNARX:
+    """Identify a model from input ``x`` and output ``y``: ``NARXIdentifier(...).fit(x, y).model_``.
+
+    The keyword arguments are those of :class:`NARXIdentifier` (same meaning and defaults).
+    """
+    return NARXIdentifier(
+        terms=terms,
+        clusters=clusters,
+        degree=degree,
+        y_lags=y_lags,
+        x_lags=x_lags,
+        sign_signals=sign_signals,
+        constant=constant,
+        selection=selection,
+        criterion=criterion,
+        max_terms=max_terms,
+        rule=rule,
+        prune=prune,
+        noise_lags=noise_lags,
+        els_iterations=els_iterations,
+    ).fit(x, y).model_

@@ -1,4 +1,4 @@
-"""Interoperability with SysIdentPy's regressor-code representation (READING §6).
+"""Interoperability with SysIdentPy's regressor-code representation (SysIdentPy 0.9 docs).
 
 SysIdentPy describes a polynomial model by a code matrix with one row per term and one
 column per factor slot: ``0`` is an empty slot (a row of zeros is the constant),

@@ -509,5 +509,5 @@ def paper_model() -> PolynomialNARX:
 
 
 def textbook_model() -> PolynomialNARX:
-    """``y_k = 0.8 y_{k−1} + 0.4 sign(Δx_{k−1}) + 0.2 x_{k−1}`` (READING §2): ȳ = x̄ ± 2."""
+    """``y_k = 0.8 y_{k−1} + 0.4 sign(Δx_{k−1}) + 0.2 x_{k−1}`` (docs/analysis.md): ȳ = x̄ ± 2."""
     return PolynomialNARX(["y[k-1]", "sign(dx1[k-1])", "x1[k-1]"], [0.8, 0.4, 0.2])

@@ -86,6 +86,8 @@ __all__ = [
 PAPER_FS = 800.0
 
 #: Preset name → one-line description.
+#: The preset :class:`HystereticCircuit` and :func:`dc_characteristic` use by default.
+DEFAULT_PRESET = "paper-dynamics"
 PRESETS: dict[str, str] = {
     "table1": "Table 1 component values; output stage the series R8-L2-C2 (1.78 kHz, "
     "invisible at 800 Hz)",
@@ -393,7 +395,8 @@ def dc_characteristic(
     Parameters
     ----------
     params : CircuitParameters, optional
-        Defaults to the ``"table1"`` preset.
+        Defaults to the :data:`DEFAULT_PRESET` (the hysteresis stage is the same in every
+        preset).
     v_range : (float, float), optional
         Node-voltage range in V; default twice the outermost breakpoint.
     n_points : int
@@ -405,7 +408,7 @@ def dc_characteristic(
         For Table 1 (``R1 = 3.5 kΩ``) the curve is S-shaped with window ≈ ±0.107 V; for
         ``R1 < R3 R4/R2 = 3.3 kΩ`` it is monotone.
     """
-    p = CircuitParameters() if params is None else params
+    p = CircuitParameters.preset(DEFAULT_PRESET) if params is None else params
     n_points = check_scalar(n_points, "n_points", integer=True, low=2)
     bps = p.breakpoints
     if v_range is None:
@@ -534,7 +537,7 @@ class HystereticCircuit(Plant):
     params : CircuitParameters, optional
         Component values; when given it takes precedence over ``preset``.
     preset : str
-        Name of a preset in :data:`PRESETS` (default ``"paper-dynamics"``).
+        Name of a preset in :data:`PRESETS` (default :data:`DEFAULT_PRESET`).
     fs : float
         Sample rate in Hz (input held by a zero-order hold over each period).
     initial : {"lower", "upper", "origin"}
@@ -557,7 +560,7 @@ class HystereticCircuit(Plant):
         self,
         params: CircuitParameters | None = None,
         *,
-        preset: str = "paper-dynamics",
+        preset: str = DEFAULT_PRESET,
         fs: float = 800.0,
         initial: str = "lower",
         substeps: int = 8,
