@@ -138,3 +138,26 @@ def test_controller_tf():
     assert C(s) == pytest.approx(2.0 + 1.0 / s + 0.5 * s / (0.05 * s + 1))
     with pytest.raises(InputError, match="tf"):
         controller_tf(1.0, 1.0, 1.0, 0.0)
+
+
+def test_gains_file_round_trip_and_validation(tmp_path):
+    import json
+
+    from hystnarx.errors import ModelFileError
+
+    g = PIDGains(1.5, 0.25, 2.0, 0.5, "samples")
+    f = tmp_path / "g.json"
+    g.save(f, extra={"rule": "simc"})
+    assert PIDGains.load(f) == g
+    assert json.loads(f.read_text())["rule"] == "simc"
+    data = json.loads(f.read_text())
+    for broken, match in [
+        ({**data, "schema_version": 99}, "schema version 99"),
+        ({**data, "format": "other"}, "not a gains file"),
+        ({**data, "gains": {"kp": 1.0}}, "at least kp, ki and time_unit"),
+        ({**data, "gains": {**data["gains"], "kp": -1.0}}, "kp"),
+        ({**data, "gains": {**data["gains"], "gain": 1.0}}, "unknown gain field"),
+    ]:
+        f.write_text(json.dumps(broken))
+        with pytest.raises(ModelFileError, match=match):
+            PIDGains.load(f)

@@ -230,3 +230,28 @@ def test_fitted_initial_state_is_exact_on_noise_free_data():
     y = H.simulate(u)
     res = identify_tf(u, y, fs=800, order=(2, 1), time_unit="samples", initial="fit")
     assert res.nrmse_ < 1e-9
+
+
+def test_tf_file_round_trip_and_validation(tmp_path):
+    import json
+
+    from hystnarx.errors import ModelFileError
+
+    tf = TransferFunction([0.01592, 0.05524], [1.0, 0.142, 0.05544], time_unit="samples")
+    f = tmp_path / "tf.json"
+    tf.save(f, extra={"nrmse": 0.039})
+    assert TransferFunction.load(f) == tf
+    data = json.loads(f.read_text())
+    assert data["nrmse"] == 0.039 and data["schema_version"] == 1
+    f.write_text(json.dumps(data["transfer_function"]))  # a bare to_dict() is accepted
+    assert TransferFunction.load(f) == tf
+    for broken, match in [
+        ({**data, "schema_version": 2}, "schema version 2"),
+        ({**data, "transfer_function": {"num": [1.0]}}, "not a transfer-function file"),
+        ({**data, "transfer_function": {"num": [1.0], "den": [0.0]}}, "tf.json"),
+    ]:
+        f.write_text(json.dumps(broken))
+        with pytest.raises(ModelFileError, match=match):
+            TransferFunction.load(f)
+    with pytest.raises(InputError, match="extra"):
+        tf.save(f, extra={"format": "x"})

@@ -47,9 +47,6 @@ from .errors import HystnarxError, InputError, ModelFileError
 __all__ = ["CLIError", "build_parser", "main"]
 
 PROG = "hystnarx"
-TF_FORMAT = "hystnarx.TransferFunction"
-GAINS_FORMAT = "hystnarx.PIDGains"
-TF_SCHEMA_VERSION = 1
 
 
 class CLIError(HystnarxError):
@@ -860,9 +857,7 @@ def _run_tf_identify(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     out = _check_out(args.out, "-o")
     res, record, _ = _identify_tf(args, ui, args.data)
     if out is not None:
-        _write_json(out, {
-            "format": TF_FORMAT, "schema_version": TF_SCHEMA_VERSION,
-            "hystnarx_version": __version__, "transfer_function": res.tf.to_dict(),
+        res.tf.save(out, extra={
             "nrmse": res.nrmse_, "source": record.source, "input": record.names[0],
             "output": record.names[1], "fs": record.fs,
         })
@@ -877,23 +872,9 @@ def _run_tf_identify(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
 
 
 def _load_tf(path: str) -> Any:
-    from ._fileio import read_json
     from .control.tf import TransferFunction
 
-    data = read_json(path)
-    if isinstance(data, dict) and data.get("format") == TF_FORMAT:
-        if data.get("schema_version") != TF_SCHEMA_VERSION:
-            raise ModelFileError(f"{path}: schema version {data.get('schema_version')!r} is not "
-                                 f"supported (this hystnarx reads version {TF_SCHEMA_VERSION})")
-        data = data.get("transfer_function")
-    if not (isinstance(data, dict) and data.get("type", "TransferFunction") == "TransferFunction"
-            and "num" in data and "den" in data):
-        raise ModelFileError(f"{path}: not a transfer-function file (written by "
-                             f"'{PROG} tf-identify')")
-    try:
-        return TransferFunction.from_dict(data)
-    except (InputError, TypeError, ValueError) as exc:
-        raise ModelFileError(f"{path}: {_one_line(exc)}") from None
+    return TransferFunction.load(path)
 
 
 def _configure_tune(p: argparse.ArgumentParser) -> None:
@@ -973,10 +954,9 @@ def _run_tune(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     if args.rule == "pidtune" and result["info"]["note"]:
         ui.say(f"note: {result['info']['note']}")
     if out is not None:
-        _write_json(out, {"format": GAINS_FORMAT, "schema_version": 1,
-                          "hystnarx_version": __version__, **{k: result[k] for k in (
-                              "rule", "controller", "gains", "phase_margin", "gain_margin",
-                              "crossover", "transfer_function")}})
+        gains.save(out, extra={k: result[k] for k in (
+            "rule", "controller", "phase_margin", "gain_margin", "crossover",
+            "transfer_function")})
         ui.say(f"gains written to {out}")
     result["output_file"] = None if out is None else str(out)
     return result
@@ -1108,17 +1088,11 @@ def _loop_gains(args: argparse.Namespace, fs: float) -> tuple[float, float, floa
     if args.gains is not None:
         if any(v is not None for v in (args.kp, args.ki, args.kd)):
             raise InputError("--gains", "give either a gains file or --kp/--ki/--kd")
-        try:
-            data = json.loads(Path(args.gains).read_text(encoding="utf-8"))
-            g = data["gains"]
-            kp, ki, kd, unit = (float(g["kp"]), float(g["ki"]), float(g["kd"]),
-                                str(g["time_unit"]))
-            tf = float(g.get("tf", 0.0)) if tf is None else tf
-        except FileNotFoundError:
-            raise ModelFileError(f"{args.gains}: no such file") from None
-        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
-            raise ModelFileError(f"{args.gains}: not a gains file written by "
-                                 f"'{PROG} tune -o'") from None
+        from .control.pid import PIDGains
+
+        g = PIDGains.load(args.gains)
+        kp, ki, kd, unit = g.kp, g.ki, g.kd, g.time_unit
+        tf = g.tf if tf is None else tf
     else:
         kp, ki, kd = (d if v is None else v for v, d in
                       zip((args.kp, args.ki, args.kd), _DEFAULT_GAINS))

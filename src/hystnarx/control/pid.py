@@ -34,19 +34,28 @@ compiled runs agree bit for bit.
 
 from __future__ import annotations
 
+import json
 import math
+import os
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 import numpy as np
 from numba import njit
 
+from .. import __version__
+from .._fileio import atomic_write_text, read_json
 from .._validation import check_choice, check_scalar
 from ..compiled import CompiledStep
-from ..errors import InputError
+from ..errors import InputError, ModelFileError
 from .tf import TransferFunction
 
 _AW = ("back-calculation", "clamping", "none")
+
+#: File format of :meth:`PIDGains.save` (versioned JSON).
+GAINS_FORMAT = "hystnarx.PIDGains"
+GAINS_SCHEMA_VERSION = 1
 
 # parameter vector layout
 _P_KP, _P_KI, _P_KD, _P_DT, _P_TF, _P_UMIN, _P_UMAX, _P_AW, _P_KT, _P_B, _P_C = range(11)
@@ -99,6 +108,51 @@ class PIDGains:
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready)."""
         return asdict(self)
+
+    def save(self, path: str | os.PathLike, *, extra: Mapping[str, Any] | None = None) -> None:
+        """Write the gains as versioned JSON (atomically); ``extra``: further JSON fields
+        stored beside them (the rule, the margins reached, …)."""
+        data: dict[str, Any] = {
+            "format": GAINS_FORMAT,
+            "schema_version": GAINS_SCHEMA_VERSION,
+            "hystnarx_version": __version__,
+            "gains": self.to_dict(),
+        }
+        clash = set(data) & set(extra or {})
+        if clash:
+            raise InputError("extra", f"must not set {', '.join(sorted(clash))}")
+        data.update(extra or {})
+        atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n", name="path")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> PIDGains:
+        """Read gains written by :meth:`save`, validating every field.
+
+        Raises
+        ------
+        ModelFileError
+            Missing or malformed file, another format, an unsupported schema version or
+            invalid gains.
+        """
+        p = os.fspath(path)
+        data = read_json(p)
+        if not isinstance(data, dict) or data.get("format") != GAINS_FORMAT:
+            raise ModelFileError(f"{p}: not a gains file (format {GAINS_FORMAT!r})")
+        if data.get("schema_version") != GAINS_SCHEMA_VERSION:
+            raise ModelFileError(
+                f"{p}: schema version {data.get('schema_version')!r} is not supported "
+                f"(this hystnarx reads version {GAINS_SCHEMA_VERSION})"
+            )
+        g = data.get("gains")
+        if not isinstance(g, dict) or not {"kp", "ki", "time_unit"} <= set(g):
+            raise ModelFileError(f"{p}: 'gains' needs at least kp, ki and time_unit")
+        unknown = set(g) - {"kp", "ki", "kd", "tf", "time_unit"}
+        if unknown:
+            raise ModelFileError(f"{p}: unknown gain field(s) {', '.join(sorted(unknown))}")
+        try:
+            return cls(**g)
+        except InputError as exc:
+            raise ModelFileError(f"{p}: {exc}") from None
 
 
 def controller_tf(

@@ -24,8 +24,11 @@ The quality figure is the paper's normalized RMSE (eq. 8) of the simulated outpu
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -35,8 +38,10 @@ import scipy.optimize
 import scipy.signal
 from numpy.typing import ArrayLike
 
+from .. import __version__
+from .._fileio import atomic_write_text, read_json
 from .._validation import as_signal, check_choice, check_same_length, check_scalar
-from ..errors import ConvergenceError, HystnarxError, InputError
+from ..errors import ConvergenceError, HystnarxError, InputError, ModelFileError
 from ..narx.metrics import nrmse  # eq. 8, one definition for models and TFs
 
 TimeUnit = Literal["s", "samples"]
@@ -70,6 +75,11 @@ def _pade(delay: float, order: int) -> tuple[np.ndarray, np.ndarray]:
     den = c * delay**k
     num = den * (-1.0) ** k
     return num[::-1].copy(), den[::-1].copy()
+
+
+#: File format of :meth:`TransferFunction.save` (versioned JSON).
+TF_FORMAT = "hystnarx.TransferFunction"
+TF_SCHEMA_VERSION = 1
 
 
 class TransferFunction:
@@ -406,6 +416,59 @@ class TransferFunction:
         unit = "rad/s" if self.time_unit == "s" else "rad/sample"
         lines.append(f"(s in {unit}" + (f", fs = {self.fs:g} Hz)" if self.fs else ")"))
         return "\n".join(lines)
+
+    def save(self, path: str | os.PathLike, *, extra: Mapping[str, Any] | None = None) -> None:
+        """Write the function as versioned JSON (atomically).
+
+        Parameters
+        ----------
+        path : path-like
+            The file.
+        extra : mapping, optional
+            Further JSON fields stored beside the function (its fit, its data source, …);
+            they must not use the keys of the format itself.
+        """
+        data: dict[str, Any] = {
+            "format": TF_FORMAT,
+            "schema_version": TF_SCHEMA_VERSION,
+            "hystnarx_version": __version__,
+            "transfer_function": self.to_dict(),
+        }
+        clash = set(data) & set(extra or {})
+        if clash:
+            raise InputError("extra", f"must not set {', '.join(sorted(clash))}")
+        data.update(extra or {})
+        atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n", name="path")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> TransferFunction:
+        """Read a file written by :meth:`save` (or a bare :meth:`to_dict`), validating it.
+
+        Raises
+        ------
+        ModelFileError
+            Missing or malformed file, another format or an unsupported schema version.
+        """
+        p = os.fspath(path)
+        data = read_json(p)
+        if isinstance(data, dict) and data.get("format") == TF_FORMAT:
+            if data.get("schema_version") != TF_SCHEMA_VERSION:
+                raise ModelFileError(
+                    f"{p}: schema version {data.get('schema_version')!r} is not supported "
+                    f"(this hystnarx reads version {TF_SCHEMA_VERSION})"
+                )
+            data = data.get("transfer_function")
+        if not (
+            isinstance(data, dict)
+            and data.get("type", "TransferFunction") == "TransferFunction"
+            and "num" in data
+            and "den" in data
+        ):
+            raise ModelFileError(f"{p}: not a transfer-function file")
+        try:
+            return cls.from_dict(data)
+        except (InputError, TypeError, ValueError) as exc:
+            raise ModelFileError(f"{p}: {str(exc).splitlines()[0]}") from None
 
 
 def _poly_str(c: np.ndarray) -> str:
