@@ -91,7 +91,12 @@ PRESETS: dict[str, str] = {
     "invisible at 800 Hz)",
     "paper-dynamics": "hysteresis stage as table1; output stage eq. 17 read in sample time "
     "at 800 Hz (~30 Hz, zeta ~0.30, DC gain 0.996)",
+    "diode-backlash": "variant: C1 charged through R1 and an anti-parallel Schottky pair "
+    "(0.3 V dead band, a play operator) instead of the NIC; output stage as paper-dynamics",
 }
+
+#: Dead band (V) of the ``"diode-backlash"`` preset: forward voltage of a Schottky pair.
+BACKLASH_DEADBAND = 0.3
 
 _COMPONENTS = ("R1", "R2", "R3", "R4", "R5", "R6", "R7", "R8", "L1", "L2", "C1", "C2", "E_sat")
 _UNITS = {"R": "Ω", "L": "H", "C": "F", "E": "V"}
@@ -148,6 +153,15 @@ class CircuitParameters:
         Output stage ``H(s) = (b1 s + b0)/(s² + a1 s + a0)`` with ``s`` in rad/s
         (``a1, a0 > 0``). ``None`` means the series R8–L2–C2:
         ``1/(L2 C2 s² + R8 C2 s + 1)``.
+    deadband : float or None
+        ``None`` (default): the NIC topology above. A value ``V_d > 0`` (V) selects the
+        *backlash topology* (a variant, not the paper's described mechanism; see
+        ``docs/circuit.md``): ``C1`` is charged from ``u`` through ``R1`` in series with an
+        anti-parallel diode pair of forward voltage ``V_d`` (ideal piecewise-linear diodes,
+        no leakage), ``C1 dv/dt = dz(u − v)/R1`` with ``dz(e) = e − V_d sign(e)`` for
+        ``|e| > V_d`` and 0 inside; the NIC (``R2``–``R4``, ``E_sat``, ``nic_gain``,
+        ``pwl_*``) and ``L1`` do not enter. With ``R1 C1`` ≪ the sample period, ``v`` is the
+        play (backlash) operator of half-width ``V_d`` applied to ``u``.
 
     Raises
     ------
@@ -173,6 +187,7 @@ class CircuitParameters:
     pwl_slopes: tuple[float, ...] | None = field(default=None)
     pwl_breakpoints: tuple[float, ...] | None = field(default=None)
     output_stage: tuple[float, float, float, float] | None = None
+    deadband: float | None = None
 
     def __post_init__(self) -> None:
         for name in _COMPONENTS:
@@ -207,6 +222,10 @@ class CircuitParameters:
             if b1 == 0 and b0 == 0:
                 raise InputError("output_stage", "numerator is zero")
             object.__setattr__(self, "output_stage", st)
+        if self.deadband is not None:
+            object.__setattr__(
+                self, "deadband", check_scalar(self.deadband, "deadband", positive=True)
+            )
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -214,19 +233,29 @@ class CircuitParameters:
         """Return the parameters of a named preset (see :data:`PRESETS`).
 
         ``"table1"``: Table 1's values. ``"paper-dynamics"``: Table 1's hysteresis stage
-        with the output stage of eq. 17 read in sample time at 800 Hz.
+        with the output stage of eq. 17 read in sample time at 800 Hz. ``"diode-backlash"``:
+        the backlash topology (``deadband`` = :data:`BACKLASH_DEADBAND`, Table 1's ``R1`` and
+        ``C1``) with the output stage of ``"paper-dynamics"``.
         """
         check_choice(name, "preset", tuple(PRESETS))
         if name == "table1":
             return cls()
         fs = PAPER_FS
-        return cls(output_stage=(0.01592 * fs, 0.05524 * fs**2, 0.142 * fs, 0.05544 * fs**2))
+        eq17 = (0.01592 * fs, 0.05524 * fs**2, 0.142 * fs, 0.05544 * fs**2)
+        if name == "diode-backlash":
+            return cls(output_stage=eq17, deadband=BACKLASH_DEADBAND)
+        return cls(output_stage=eq17)
 
     def replace(self, **changes: object) -> CircuitParameters:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
     # ------------------------------------------------------------------ derived values
+    @property
+    def topology(self) -> str:
+        """``"nic"`` (the reconstruction) or ``"backlash"`` (``deadband`` given)."""
+        return "nic" if self.deadband is None else "backlash"
+
     @property
     def gain(self) -> float:
         """NIC gain ``K`` (dimensionless)."""
@@ -282,28 +311,48 @@ class CircuitParameters:
 
 # ---------------------------------------------------------------------- linear systems
 def _segment_system(p: CircuitParameters) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Per-segment ``A_s`` (n_seg, 4, 4), ``B`` (4,), ``c_s`` (n_seg, 4), omega.
+    """Per-segment ``A_s`` (n_seg, 4, 4), ``B_s`` (n_seg, 4), ``c_s`` (n_seg, 4), omega.
 
     State ``x = (i1, v, q, q'/ω)``; ``q'' + a1 q' + a0 q = a0 v``; ``y = C x``.
+    NIC topology: segments of ``g(v)``. Backlash topology: segments of ``σ = v − u``
+    (``σ < −V_d``: charging, dead band, ``σ > V_d``: discharging); ``i1`` is not a state
+    there (its row is zero and it stays 0).
     """
     _, _, a1, a0 = p.output_coefficients
     w = math.sqrt(a0)
-    slopes, offsets = p.slopes, p.offsets
-    n = slopes.size
+    if p.topology == "backlash":
+        rc = p.R1 * p.C1
+        G = np.array([1.0, 0.0, 1.0]) / rc
+        off = np.array([-p.deadband, 0.0, p.deadband]) / rc
+    else:
+        G = p.slopes / p.C1
+        off = -p.offsets / p.C1
+    n = G.size
     A = np.zeros((n, 4, 4))
+    B = np.zeros((n, 4))
     c = np.zeros((n, 4))
     for s in range(n):
-        A[s, 0, 0] = -p.R1 / p.L1
-        A[s, 0, 1] = -1.0 / p.L1
-        A[s, 1, 0] = 1.0 / p.C1
-        A[s, 1, 1] = -slopes[s] / p.C1
+        if p.topology == "backlash":
+            B[s, 1] = G[s]
+        else:
+            A[s, 0, 0] = -p.R1 / p.L1
+            A[s, 0, 1] = -1.0 / p.L1
+            A[s, 1, 0] = 1.0 / p.C1
+            B[s, 0] = 1.0 / p.L1
+        A[s, 1, 1] = -G[s]
         A[s, 2, 3] = w
         A[s, 3, 1] = w
         A[s, 3, 2] = -w
         A[s, 3, 3] = -a1
-        c[s, 1] = -offsets[s] / p.C1
-    B = np.array([1.0 / p.L1, 0.0, 0.0, 0.0])
+        c[s, 1] = off[s]
     return A, B, c, w
+
+
+def _switching(p: CircuitParameters) -> tuple[np.ndarray, float]:
+    """Breakpoints of the switching variable ``σ = v − a u`` and the coefficient ``a``."""
+    if p.topology == "backlash":
+        return np.array([-p.deadband, p.deadband]), 1.0
+    return p.breakpoints, 0.0
 
 
 def _output_vector(p: CircuitParameters) -> np.ndarray:
@@ -325,9 +374,13 @@ def equilibria(params: CircuitParameters, u: float = 0.0) -> list[Equilibrium]:
     """All DC equilibria of the circuit for a constant input ``u`` (V), sorted by ``v``.
 
     On segment ``s`` the equilibrium solves ``u = v + R1 (G_s v + c_s)``; stability from
-    the eigenvalues of the segment's state matrix.
+    the eigenvalues of the segment's state matrix. For the backlash topology every
+    ``v`` with ``|u − v| ≤ deadband`` is a (neutrally stable) equilibrium; the two ends of
+    that band, ``v = u ∓ deadband``, are returned, marked stable.
     """
     u = check_scalar(u, "u")
+    if params.topology == "backlash":
+        return [_rest(params, u + d) for d in (-params.deadband, params.deadband)]
     A, B, c, _ = _segment_system(params)
     bps = params.breakpoints
     edges = np.concatenate([[-np.inf], bps, [np.inf]])
@@ -342,10 +395,16 @@ def equilibria(params: CircuitParameters, u: float = 0.0) -> list[Equilibrium]:
             continue
         if any(abs(v - e.v) < 1e-12 for e in out):
             continue
-        x = np.linalg.solve(A[s], -(B * u + c[s]))
+        x = np.linalg.solve(A[s], -(B[s] * u + c[s]))
         stable = bool(np.all(np.linalg.eigvals(A[s]).real < 0))
         out.append(Equilibrium(float(v), x, float(Cy @ x), stable))
     return sorted(out, key=lambda e: e.v)
+
+
+def _rest(p: CircuitParameters, v: float) -> Equilibrium:
+    """The backlash topology at rest with node voltage ``v`` (output stage settled)."""
+    x = np.array([0.0, v, v, 0.0])
+    return Equilibrium(float(v), x, float(_output_vector(p) @ x), True)
 
 
 class DCCharacteristic(NamedTuple):
@@ -366,6 +425,10 @@ class DCCharacteristic(NamedTuple):
         when ``u(v)`` is monotone (no hysteresis).
     segment_slopes : ndarray
         ``du/dv = 1 + R1 G_s`` per segment (dimensionless).
+    band : float
+        Half-width (V) of the band ``|u − v| ≤ band`` of equilibria around the curve: 0 for
+        the NIC topology, ``deadband`` for the backlash topology (whose curve is the band's
+        centre line ``u = v``, without folds: its hysteresis is the band, not a fold).
     """
 
     v: np.ndarray
@@ -375,6 +438,7 @@ class DCCharacteristic(NamedTuple):
     fold_u: np.ndarray
     window: tuple[float, float] | None
     segment_slopes: np.ndarray
+    band: float = 0.0
 
     @property
     def bistable(self) -> bool:
@@ -407,7 +471,7 @@ def dc_characteristic(
     """
     p = CircuitParameters() if params is None else params
     n_points = check_scalar(n_points, "n_points", integer=True, low=2)
-    bps = p.breakpoints
+    bps = p.breakpoints if p.topology == "nic" else np.array([5.0 * p.deadband])
     if v_range is None:
         span = 2.0 * float(np.max(np.abs(bps)))
         v_range = (-span, span)
@@ -420,6 +484,10 @@ def dc_characteristic(
     if hi <= lo:
         raise InputError("v_range", f"must be increasing, got {v_range}")
     v = np.linspace(lo, hi, n_points)
+    if p.topology == "backlash":
+        empty = np.zeros(0)
+        return DCCharacteristic(v, v.copy(), p.output_dc_gain * v, empty, empty, None,
+                                np.ones(1), float(p.deadband))
     u = v + p.R1 * p.nic_current(v)
     slope = 1.0 + p.R1 * p.slopes
     fold = np.nonzero(np.sign(slope[:-1]) * np.sign(slope[1:]) < 0)[0]
@@ -431,8 +499,8 @@ def dc_characteristic(
 
 # ---------------------------------------------------------------------- compiled kernel
 # parameter vector layout
-_P_NSEG, _P_LEVELS, _P_NSUB, _P_CY2, _P_CY3 = range(5)
-_P_BPS = 5
+_P_NSEG, _P_LEVELS, _P_NSUB, _P_CY2, _P_CY3, _P_SIGMA_U = range(6)
+_P_BPS = 6
 
 
 def _build_tables(p: CircuitParameters, fs: float, n_sub: int, levels: int) -> np.ndarray:
@@ -445,7 +513,7 @@ def _build_tables(p: CircuitParameters, fs: float, n_sub: int, levels: int) -> n
     aug = np.zeros((6, 6))
     for s in range(n_seg):
         aug[:4, :4] = A[s]
-        aug[:4, 4] = B
+        aug[:4, 4] = B[s]
         aug[:4, 5] = c[s]
         for j in range(levels + 1):
             e = expm(aug * (h / 2.0**j))
@@ -453,8 +521,9 @@ def _build_tables(p: CircuitParameters, fs: float, n_sub: int, levels: int) -> n
             du[s, j] = e[:4, 4]
             dc[s, j] = e[:4, 5]
     cy = _output_vector(p)
-    head = np.array([n_seg, levels, n_sub, cy[2], cy[3]], dtype=np.float64)
-    return np.concatenate([head, p.breakpoints, phi.ravel(), du.ravel(), dc.ravel()])
+    bps, a_u = _switching(p)
+    head = np.array([n_seg, levels, n_sub, cy[2], cy[3], a_u], dtype=np.float64)
+    return np.concatenate([head, bps, phi.ravel(), du.ravel(), dc.ravel()])
 
 
 @njit(cache=True)
@@ -468,7 +537,11 @@ def _segment(params, n_bp, v):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def circuit_step(params, state, u):  # pragma: no cover - compiled
-    """Advance ``state = (i1, v, q, q'/ω)`` by one sample with ``u`` held; return ``y``."""
+    """Advance ``state = (i1, v, q, q'/ω)`` by one sample with ``u`` held; return ``y``.
+
+    The segment is that of ``σ = v − a u`` (``a = params[_P_SIGMA_U]``: 0 for the NIC
+    topology, 1 for the backlash topology), constant ``u`` over the sample.
+    """
     n_seg = int(params[_P_NSEG])
     levels = int(params[_P_LEVELS])
     n_sub = int(params[_P_NSUB])
@@ -478,6 +551,7 @@ def circuit_step(params, state, u):  # pragma: no cover - compiled
     off_du = off_phi + n_seg * per * 16
     off_dc = off_du + n_seg * per * 4
     full = 1 << levels
+    su = params[_P_SIGMA_U] * u
     x0 = state[0]
     x1 = state[1]
     x2 = state[2]
@@ -497,7 +571,7 @@ def circuit_step(params, state, u):  # pragma: no cover - compiled
                     j -= 1
             if j < jmin:
                 j = jmin
-            s = _segment(params, n_bp, x1)
+            s = _segment(params, n_bp, x1 - su)
             k = s * per + j
             o = off_phi + k * 16
             d = off_du + k * 4
@@ -506,7 +580,7 @@ def circuit_step(params, state, u):  # pragma: no cover - compiled
                   + params[o + 3] * x3 + params[d] * u + params[e])
             y1 = (params[o + 4] * x0 + params[o + 5] * x1 + params[o + 6] * x2
                   + params[o + 7] * x3 + params[d + 1] * u + params[e + 1])
-            if j < levels and _segment(params, n_bp, y1) != s:
+            if j < levels and _segment(params, n_bp, y1 - su) != s:
                 jmin = j + 1  # a switching inside this piece: bisect
                 continue
             y2 = (params[o + 8] * x0 + params[o + 9] * x1 + params[o + 10] * x2
@@ -653,7 +727,12 @@ def simulate_radau(
     b1, b0, a1, a0 = p.output_coefficients
     w = math.sqrt(a0)
     physical = p.output_stage is None
+    backlash = p.topology == "backlash"
     bps, slopes, offs = p.breakpoints, p.slopes, p.offsets
+    if backlash:
+        bps, _ = _switching(p)
+        slopes = np.array([1.0, 0.0, 1.0]) / p.R1
+        offs = np.array([-p.deadband, 0.0, p.deadband]) / p.R1
     if physical:
         # (i1, v, i2, y); kernel q = y, q'/ω = i2/(C2 ω)
         z = np.array([x0[0], x0[1], x0[3] * p.C2 * w, x0[2]])
@@ -664,20 +743,28 @@ def simulate_radau(
         scale = np.array([atol / p.R1, atol, atol / a0, atol * w / a0])
 
     def rhs(t, x, uk):
-        s = int(np.searchsorted(bps, x[1], side="right"))
-        g = slopes[s] * x[1] + offs[s]
-        di1 = (uk - p.R1 * x[0] - x[1]) / p.L1
-        dv = (x[0] - g) / p.C1
+        if backlash:  # C1 dv/dt = dz(u − v)/R1; i1 is not a state
+            s = int(np.searchsorted(bps, x[1] - uk, side="right"))
+            di1 = 0.0
+            dv = (slopes[s] * (uk - x[1]) + offs[s]) / p.C1
+        else:
+            s = int(np.searchsorted(bps, x[1], side="right"))
+            g = slopes[s] * x[1] + offs[s]
+            di1 = (uk - p.R1 * x[0] - x[1]) / p.L1
+            dv = (x[0] - g) / p.C1
         if physical:
             return np.array([di1, dv, (x[1] - p.R8 * x[2] - x[3]) / p.L2, x[2] / p.C2])
         return np.array([di1, dv, x[3], x[1] - a1 * x[3] - a0 * x[2]])
 
     def jac(t, x, uk):
-        s = int(np.searchsorted(bps, x[1], side="right"))
         J = np.zeros((4, 4))
-        J[0, 0] = -p.R1 / p.L1
-        J[0, 1] = -1.0 / p.L1
-        J[1, 0] = 1.0 / p.C1
+        if backlash:
+            s = int(np.searchsorted(bps, x[1] - uk, side="right"))
+        else:
+            s = int(np.searchsorted(bps, x[1], side="right"))
+            J[0, 0] = -p.R1 / p.L1
+            J[0, 1] = -1.0 / p.L1
+            J[1, 0] = 1.0 / p.C1
         J[1, 1] = -slopes[s] / p.C1
         if physical:
             J[2, 1] = 1.0 / p.L2

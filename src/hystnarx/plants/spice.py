@@ -91,6 +91,9 @@ def to_spice_netlist(
     """
     if not isinstance(params, CircuitParameters):
         raise InputError("params", f"must be CircuitParameters, got {type(params).__name__}")
+    if params.topology != "nic":
+        raise InputError("params", "SPICE export supports the NIC topology only "
+                         f"(got the {params.topology} topology)")
     u = as_signal(u, "u")
     fs = check_scalar(fs, "fs", positive=True)
     ts = 1.0 / fs
