@@ -26,7 +26,7 @@ FS = 800.0
 
 # ---------------------------------------------------------------------------- parameters
 def test_presets_listed_and_built():
-    assert set(PRESETS) == {"table1", "paper-dynamics"}
+    assert set(PRESETS) == {"table1", "paper-dynamics", "diode-backlash"}
     t1 = CircuitParameters.preset("table1")
     assert t1.R1 == 3.5e3 and t1.C2 == 0.82e-6 and t1.output_stage is None
     pd = CircuitParameters.preset("paper-dynamics")
