@@ -16,7 +16,7 @@ LAYER = {
     "data": 3, "datasets": 3,
     "terms": 4, "_kernels": 4, "model": 4, "identification": 4, "metrics": 4, "interop": 4,
     "refine": 4,
-    "analysis": 5, "inverse": 5,
+    "analysis": 5, "inverse": 5, "paper_structure": 5,
     "control": 6, "control.loop": 6,
     "plotting": 7, "report": 7, "experiments": 7,
     "cli": 8, "__main__": 8,
