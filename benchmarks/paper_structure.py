@@ -10,7 +10,9 @@ better of LS and refined): when it is as good, the sign terms are not doing the 
 1. eq. 13 itself (the paper's coefficients) on slow sines: the gap between the branches at
    x = 0, the orientation of the loop, and the jump caused by a 0.05 V reversal;
 2. ideal operators: play (backlash) of half-width r, a relay switching at input thresholds
-   ±w (the fold type of the negative-resistance circuit) plus 0.3 x, and 0.3 x + 0.8 sign(Δx);
+   ±w (the fold type of the negative-resistance circuit) plus 0.3 x, 0.3 x + 0.8 sign(Δx)
+   (eq. 13's own kind), the same relay switched only after 0.05 V of travel past a reversal,
+   and 0.3 x + the stop operator (x − play) of half-width 0.3 V (clockwise, like eq. 13);
 3. the circuit presets against the input resistance R1, the excitation RMS and, for the
    ``diode-backlash`` preset, its dead band.
 
@@ -136,6 +138,11 @@ def operators() -> list[dict]:
     cases += [(f"relay ±{w} V + 0.3 x", lambda x, w=w: 0.3 * x + _relay(x, w))
               for w in (0.1, 1.0, 2.0)]
     cases += [("0.3 x + 0.8 sign(Δx)", lambda x: 0.3 * x + 0.8 * np.sign(np.diff(x, prepend=x[0])))]
+    # the same relay, switched once the input has travelled 0.05 V after a reversal
+    cases += [("0.3 x + 0.8 sign(stop 0.05 V)",
+               lambda x: 0.3 * x + 0.8 * np.sign(x - _play(x, 0.05)))]
+    # clockwise like eq. 13: the stop operator (voltage across a 0.3 V dead band) + 0.3 x
+    cases += [("0.3 x + stop 0.3 V", lambda x: 0.3 * x + (x - _play(x, 0.3)))]
     rows = []
     for name, op in cases:
         y = _delayed(op(u)) + 1e-3 * rng.standard_normal(N)

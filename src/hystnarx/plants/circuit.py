@@ -54,6 +54,15 @@ unnoticed; the fast transients are overdamped, so this is not observed in practi
 
 The plant's reset state is a stable equilibrium at ``u = 0``: the lower branch by default
 (``initial="lower"``), or the upper branch, or the (possibly unstable) origin.
+
+Backlash topology (a variant, ``CircuitParameters(deadband=V_d)``, preset
+``"diode-backlash"``): ``C_1`` charged from ``u`` through ``R_1`` in series with an
+anti-parallel diode pair of forward voltage ``V_d``, ``C_1 \dot v = dz(u − v)/R_1``, so ``v``
+is a play (backlash) operator of half-width ``V_d``, switching at input reversals rather
+than at the folds of a DC curve; the same kernel integrates it with the segment chosen on
+``σ = v − u``. Its rest states at ``u = 0`` are ``v = ∓V_d`` ("lower"/"upper") or 0. It is
+the nearest circuit whose hysteresis is of the kind eq. 13's structure models; it is not the
+circuit the paper describes (see ``docs/circuit.md``).
 """
 
 from __future__ import annotations
