@@ -1,6 +1,7 @@
 """Simulated plants sharing the :class:`~hystnarx.plants.base.Plant` interface.
 
-* :class:`HystereticCircuit` — the paper's electronic circuit (reconstruction, two presets);
+* :class:`HystereticCircuit` — the paper's electronic circuit (reconstruction, two presets, and
+  the ``diode-backlash`` variant);
 * :class:`DAQ` — 16-bit DAC/ADC quantisation and seeded measurement noise around any plant;
 * :class:`BoucWen` — the Bouc–Wen hysteretic benchmark system.
 

@@ -57,7 +57,7 @@ The plant's reset state is a stable equilibrium at ``u = 0``: the lower branch b
 
 Backlash topology (a variant, ``CircuitParameters(deadband=V_d)``, preset
 ``"diode-backlash"``): ``C_1`` charged from ``u`` through ``R_1`` in series with an
-anti-parallel diode pair of forward voltage ``V_d``, ``C_1 \dot v = dz(u − v)/R_1``, so ``v``
+anti-parallel diode pair of forward voltage ``V_d``, ``C_1 dv/dt = dz(u − v)/R_1``, so ``v``
 is a play (backlash) operator of half-width ``V_d``, switching at input reversals rather
 than at the folds of a DC curve; the same kernel integrates it with the segment chosen on
 ``σ = v − u``. Its rest states at ``u = 0`` are ``v = ∓V_d`` ("lower"/"upper") or 0. It is
