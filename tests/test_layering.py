@@ -17,6 +17,7 @@ LAYER = {
     "narx": 4, "narx.terms": 4, "narx.lowered": 4, "narx.model": 4, "narx.identification": 4,
     "narx.metrics": 1, "narx.interop": 4, "narx.refine": 4,  # metrics: used by control.tf
     "analysis": 5, "inverse": 5, "inverse.law": 5, "inverse.kernel": 5, "inverse.compensator": 5,
+    "paper_structure": 5,
     "control": 1, "closedloop": 6,
     "plotting": 7, "report": 7, "experiments": 7,
     "cli": 8, "__main__": 8,
