@@ -1,0 +1,489 @@
+"""The compensator control engineers use today: an identified Prandtl–Ishlinskii model and
+its analytical inverse (Kuhnen 2003), to compare the NARX inverse with.
+
+Prandtl–Ishlinskii (PI) operator
+    With thresholds ``0 = r_0 < r_1 < … < r_{n−1}`` and weights ``w_i ≥ 0`` (``w_0 > 0``),
+
+    .. math::
+
+        \\Gamma[u]_k = \\sum_{i=0}^{n-1} w_i\\, z_{i,k}, \\qquad
+        z_{i,k} = F_{r_i}[u]_k = \\max\\bigl(u_k - r_i,\\ \\min(u_k + r_i,\\ z_{i,k-1})\\bigr)
+
+    (play operators; :func:`play_outputs`, :func:`pi_operator`).
+
+Its inverse (Kuhnen 2003, §4; Krejčí & Kuhnen 2001)
+    is again a PI operator, of thresholds and weights
+
+    .. math::
+
+        r'_i = \\sum_{j=0}^{i} w_j (r_i - r_j), \\qquad
+        w'_0 = \\frac{1}{w_0}, \\qquad
+        w'_i = -\\frac{w_i}{W_i\\, W_{i-1}}, \\quad W_i = \\sum_{j=0}^{i} w_j,
+
+    with initial states ``z'_i = W_i z_i + Σ_{j>i} w_j z_j`` (:func:`inverse_pi_parameters`).
+    It follows from the piecewise-linear loading curve ``φ(r) = Σ_j w_j (r − r_j)^+`` of Γ:
+    the inverse's loading curve is ``φ^{-1}``, whose breakpoints are ``r'_i = φ(r_i)`` and
+    whose slopes ``1/W_i`` give the weights as their increments. ``Γ[Γ^{-1}[y]] = y``
+    exactly. :class:`PIInverseCompensator` evaluates it sample by sample, re-deriving the
+    inverse's state from the forward plays driven by the *applied* (clipped) input, so that
+    saturation at the actuator limits does not desynchronise the two.
+
+Identification (:class:`PrandtlIshlinskiiModel`)
+    The plant is taken as a Hammerstein system: the PI operator followed by a linear lag
+    ``A(q) y_k = B(q) v_k + c`` with ``v = Γ[u]`` and ``B(q) = b_1 q^{-1} + … + b_m q^{-m}``
+    (one sample of delay: the DAQ timing of :mod:`hystnarx.plants.base`). The regression is
+    linear in the products ``b_l w_i``: it is solved unconstrained by least squares and split
+    by a rank-one SVD (Bai 1998), then refined by alternating least squares — ``a, c`` and
+    ``w ≥ 0`` by bounded least squares (``scipy.optimize.lsq_linear``) with ``b`` fixed,
+    ``a, b, c`` by ``numpy.linalg.lstsq`` with ``w`` fixed. Finally ``B`` is normalised to
+    unit DC gain, so that ``Γ`` carries the static gain. With ``lag_order=0`` the model is the
+    static operator ``y = Γ[u] + c``; with ``n_operators=1`` (the threshold-0 play only) it
+    is a linear ARX model, whose inverse ``u = (r − c) / g`` is the naive static linear
+    compensator.
+
+References
+----------
+K. Kuhnen, "Modeling, identification and compensation of complex hysteretic nonlinearities:
+a modified Prandtl–Ishlinskii approach", European Journal of Control 9(4), 407–418, 2003.
+P. Krejčí and K. Kuhnen, "Inverse control of systems with hysteresis and creep", IEE Proc.
+Control Theory and Applications 148(3), 185–192, 2001.
+E.-W. Bai, "An optimal two-stage identification algorithm for Hammerstein–Wiener nonlinear
+systems", Automatica 34(3), 333–338, 1998.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike
+from scipy.optimize import lsq_linear
+from scipy.signal import lfilter
+
+from ._validation import as_signal, check_same_length, check_scalar
+from .errors import InputError, NotInvertibleError
+
+__all__ = [
+    "PIInverseCompensator",
+    "PrandtlIshlinskiiModel",
+    "inverse_pi_parameters",
+    "pi_operator",
+    "play_outputs",
+]
+
+
+# ------------------------------------------------------------------------- kernels
+@njit(cache=True)
+def _play(z, u, r):  # pragma: no cover - compiled
+    lo = u - r
+    hi = u + r
+    if z < lo:
+        return lo
+    if z > hi:
+        return hi
+    return z
+
+
+@njit(cache=True)
+def _play_matrix(u, thr, z):  # pragma: no cover - compiled
+    n = u.shape[0]
+    m = thr.shape[0]
+    out = np.empty((n, m))
+    for k in range(n):
+        for i in range(m):
+            z[i] = _play(z[i], u[k], thr[i])
+            out[k, i] = z[i]
+    return out
+
+
+@njit(cache=True)
+def _inverse_step(state, thr, w, cum, thr_inv, w_inv, lo, hi, y):  # pragma: no cover
+    """One sample of the inverse: ``u`` with ``Γ[u] = y`` from the forward plays ``state``.
+
+    The inverse's plays are re-derived from the forward ones (``z'_i = W_i z_i +
+    Σ_{j>i} w_j z_j``), the inverse operator is applied, ``u`` is clipped to ``[lo, hi]``
+    and the forward plays advance with the clipped ``u``.
+    """
+    n = thr.shape[0]
+    u = 0.0
+    tail = 0.0
+    for i in range(n - 1, -1, -1):
+        zi = cum[i] * state[i] + tail
+        tail += w[i] * state[i]
+        u += w_inv[i] * _play(zi, y, thr_inv[i])
+    if u < lo:
+        u = lo
+    elif u > hi:
+        u = hi
+    for i in range(n):
+        state[i] = _play(state[i], u, thr[i])
+    return u
+
+
+@njit(cache=True)
+def _inverse_batch(state, thr, w, cum, thr_inv, w_inv, lo, hi, target):  # pragma: no cover
+    out = np.empty(target.shape[0])
+    for k in range(target.shape[0]):
+        out[k] = _inverse_step(state, thr, w, cum, thr_inv, w_inv, lo, hi, target[k])
+    return out
+
+
+# ------------------------------------------------------------------------ operators
+def _check_thresholds(thresholds: ArrayLike, name: str = "thresholds") -> np.ndarray:
+    thr = as_signal(thresholds, name).copy()
+    if np.any(thr < 0) or np.any(np.diff(thr) <= 0):
+        raise InputError(name, "must be non-negative and strictly increasing")
+    return thr
+
+
+def _check_weights(weights: ArrayLike, n: int, name: str = "weights") -> np.ndarray:
+    w = as_signal(weights, name).copy()
+    if w.size != n:
+        raise InputError(name, f"needs {n} values (one per threshold), got {w.size}")
+    return w
+
+
+def _initial_plays(initial: ArrayLike | None, n: int) -> np.ndarray:
+    if initial is None:
+        return np.zeros(n)
+    z = as_signal(initial, "initial_state").copy()
+    if z.size != n:
+        raise InputError("initial_state", f"needs {n} values (one per play), got {z.size}")
+    return z
+
+
+def play_outputs(
+    u: ArrayLike, thresholds: ArrayLike, *, initial_state: ArrayLike | None = None
+) -> np.ndarray:
+    """Outputs ``z_{i,k} = F_{r_i}[u]_k`` of the play operators, shape ``(N, n)``.
+
+    Parameters
+    ----------
+    u : array_like, shape (N,)
+        Input (V).
+    thresholds : array_like, shape (n,)
+        Play thresholds ``r_i`` (V), non-negative and increasing.
+    initial_state : array_like, shape (n,), optional
+        Play states before ``u[0]`` (default 0: at rest at ``u = 0``).
+    """
+    u = as_signal(u, "u")
+    thr = _check_thresholds(thresholds)
+    return _play_matrix(u, thr, _initial_plays(initial_state, thr.size))
+
+
+def pi_operator(
+    u: ArrayLike,
+    thresholds: ArrayLike,
+    weights: ArrayLike,
+    *,
+    initial_state: ArrayLike | None = None,
+) -> np.ndarray:
+    """The Prandtl–Ishlinskii operator ``Γ[u]_k = Σ_i w_i F_{r_i}[u]_k`` (module docstring)."""
+    p = play_outputs(u, thresholds, initial_state=initial_state)
+    return p @ _check_weights(weights, p.shape[1])
+
+
+def inverse_pi_parameters(
+    thresholds: ArrayLike, weights: ArrayLike, *, initial_state: ArrayLike | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Thresholds, weights and initial state of the inverse PI operator (Kuhnen 2003).
+
+    Parameters
+    ----------
+    thresholds : array_like, shape (n,)
+        ``0 = r_0 < r_1 < …`` (V): the first play must be the identity.
+    weights : array_like, shape (n,)
+        ``w_0 > 0`` and ``w_i ≥ 0`` (a monotone, hence invertible, operator).
+    initial_state : array_like, optional
+        Forward play states (default 0).
+
+    Returns
+    -------
+    thresholds_inv, weights_inv, initial_state_inv : ndarray
+        ``r'_i``, ``w'_i`` and ``z'_i`` of the module docstring.
+
+    Raises
+    ------
+    NotInvertibleError
+        If ``r_0 ≠ 0``, ``w_0 ≤ 0`` or a weight is negative.
+    """
+    thr = _check_thresholds(thresholds)
+    w = _check_weights(weights, thr.size)
+    z = _initial_plays(initial_state, thr.size)
+    if thr[0] != 0.0:
+        raise NotInvertibleError("the first threshold must be 0 (the linear part)")
+    if not w[0] > 0 or np.any(w[1:] < 0):
+        raise NotInvertibleError("the inverse needs w_0 > 0 and w_i ≥ 0 (a monotone operator)")
+    cum = np.cumsum(w)
+    thr_inv = np.array([np.sum(w[: i + 1] * (thr[i] - thr[: i + 1])) for i in range(thr.size)])
+    w_inv = np.empty_like(w)
+    w_inv[0] = 1.0 / w[0]
+    w_inv[1:] = -w[1:] / (cum[1:] * cum[:-1])
+    tail = np.concatenate([np.cumsum((w * z)[::-1])[::-1][1:], [0.0]])
+    return thr_inv, w_inv, cum * z + tail
+
+
+# ---------------------------------------------------------------------- compensator
+class PIInverseCompensator:
+    """Feed-forward compensator: Kuhnen's inverse PI operator (module docstring).
+
+    ``compensate(r)`` returns ``u`` with ``Γ[u] + offset = r`` (within the actuator limits),
+    batch and compiled; :meth:`step` does the same sample by sample, bit for bit.
+
+    Parameters
+    ----------
+    thresholds : array_like, shape (n,)
+        Forward thresholds ``0 = r_0 < r_1 < …`` (V).
+    weights : array_like, shape (n,)
+        Forward weights (``w_0 > 0``, ``w_i ≥ 0``).
+    offset : float
+        Output offset ``c`` of the model ``y = Γ[u] + c``.
+    u_min, u_max : float
+        Actuator limits (V); the compensator's output is clipped to them and its state
+        follows the clipped input.
+    initial_state : array_like, optional
+        Forward play states at reset (default 0, the plants' rest state).
+
+    Attributes
+    ----------
+    thresholds_inv, weights_inv : ndarray
+        The inverse operator's thresholds and weights.
+    """
+
+    def __init__(
+        self,
+        thresholds: ArrayLike,
+        weights: ArrayLike,
+        *,
+        offset: float = 0.0,
+        u_min: float = -np.inf,
+        u_max: float = np.inf,
+        initial_state: ArrayLike | None = None,
+    ) -> None:
+        self.thresholds = _check_thresholds(thresholds)
+        self.weights = _check_weights(weights, self.thresholds.size)
+        self.thresholds_inv, self.weights_inv, _ = inverse_pi_parameters(
+            self.thresholds, self.weights)
+        self.offset = check_scalar(offset, "offset")
+        self.u_min = _check_limit(u_min, "u_min")
+        self.u_max = _check_limit(u_max, "u_max")
+        if not self.u_max > self.u_min:
+            raise InputError("u_max", f"must exceed u_min = {self.u_min:g}, got {self.u_max:g}")
+        self.initial_state = _initial_plays(initial_state, self.thresholds.size)
+        self._cum = np.cumsum(self.weights)
+        self._state = self.initial_state.copy()
+
+    def reset(self) -> None:
+        """Return the plays to the initial state."""
+        self._state = self.initial_state.copy()
+
+    def _args(self) -> tuple:
+        return (self.thresholds, self.weights, self._cum, self.thresholds_inv, self.weights_inv,
+                self.u_min, self.u_max)
+
+    def step(self, r: float) -> float:
+        """The input for the reference sample ``r`` (online; state kept between calls)."""
+        r = check_scalar(r, "r")
+        return float(_inverse_step(self._state, *self._args(), r - self.offset))
+
+    def compensate(self, reference: ArrayLike) -> np.ndarray:
+        """Inputs for a whole reference, from the initial state (does not touch :meth:`step`'s).
+
+        Parameters
+        ----------
+        reference : array_like, shape (N,)
+            Desired output.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            ``u`` in ``[u_min, u_max]``.
+        """
+        r = as_signal(reference, "reference")
+        return _inverse_batch(self.initial_state.copy(), *self._args(), r - self.offset)
+
+
+def _check_limit(value: float, name: str) -> float:
+    if isinstance(value, (int, float, np.integer, np.floating)) and np.isinf(value):
+        return float(value)
+    return check_scalar(value, name)
+
+
+# -------------------------------------------------------------------- identification
+class PrandtlIshlinskiiModel:
+    """A Prandtl–Ishlinskii operator + linear lag identified from input/output data.
+
+    Parameters
+    ----------
+    n_operators : int
+        Number of plays (default 10) when ``thresholds`` is not given; the thresholds are
+        then ``r_i = i (max u − min u) / (2 n)``, i = 0 … n−1, over the data's input range.
+    thresholds : sequence of float, optional
+        Explicit thresholds (V), starting at 0 and increasing.
+    lag_order : int
+        Order of the linear lag ``A(q) y = B(q) v + c`` (numerator and denominator of this
+        order, one sample of delay); 0 for a static operator ``y = Γ[u] + c``.
+    max_iter : int
+        Alternating least-squares sweeps (module docstring).
+    tol : float
+        Stop when the relative change of the residual falls below ``tol``.
+
+    Attributes
+    ----------
+    thresholds_ : ndarray
+        Play thresholds (V).
+    weights_ : ndarray
+        Weights ``w_i ≥ 0`` of Γ, scaled so the lag has unit DC gain.
+    offset_ : float
+        Static output offset (unit of ``y``).
+    a_ : ndarray
+        Denominator ``[1, a_1, …, a_p]`` of the lag (in ``q^{-1}``).
+    b_ : ndarray
+        Numerator ``[0, b_1, …, b_p]`` of the lag, unit DC gain.
+    rmse_ : float
+        Equation-error RMSE of the fit.
+    n_iter_ : int
+        Alternating sweeps done.
+    """
+
+    def __init__(
+        self,
+        *,
+        n_operators: int = 10,
+        thresholds: Sequence[float] | None = None,
+        lag_order: int = 2,
+        max_iter: int = 50,
+        tol: float = 1e-12,
+    ) -> None:
+        self.n_operators = n_operators
+        self.thresholds = thresholds
+        self.lag_order = lag_order
+        self.max_iter = max_iter
+        self.tol = tol
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, u: ArrayLike, y: ArrayLike) -> PrandtlIshlinskiiModel:
+        """Identify the model from an input ``u`` and output ``y`` recorded from rest."""
+        u = as_signal(u, "u")
+        y = as_signal(y, "y")
+        n = check_same_length(u=u, y=y)
+        p = check_scalar(self.lag_order, "lag_order", integer=True, low=0, high=8)
+        max_iter = check_scalar(self.max_iter, "max_iter", integer=True, low=1)
+        tol = check_scalar(self.tol, "tol", nonnegative=True)
+        if self.thresholds is None:
+            m = check_scalar(self.n_operators, "n_operators", integer=True, low=1, high=1000)
+            span = float(u.max() - u.min())
+            if span <= 0:
+                raise InputError("u", "is constant: no hysteresis to identify")
+            thr = np.arange(m) * span / (2.0 * m)
+        else:
+            thr = _check_thresholds(self.thresholds)
+            if thr[0] != 0.0:
+                raise InputError("thresholds", "must start at 0 (the linear part)")
+        m = thr.size
+        if n < 4 * (m + 2 * p + 1):
+            raise InputError("u", f"needs at least {4 * (m + 2 * p + 1)} samples, got {n}")
+        P = _play_matrix(u, thr, np.zeros(m))
+        if p == 0:
+            w, c, res = self._fit_static(P, y)
+            a, b = np.ones(1), np.ones(1)
+            it = 1
+        else:
+            a, b, w, c, res, it = self._fit_dynamic(P, y, p, max_iter, tol)
+        self.thresholds_ = thr
+        self.weights_ = w
+        self.a_ = a
+        self.b_ = b
+        self.offset_ = float(c / np.sum(a))
+        self.rmse_ = float(res)
+        self.n_iter_ = it
+        return self
+
+    @staticmethod
+    def _fit_static(P: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, float]:
+        X = np.column_stack([P, np.ones(P.shape[0])])
+        lb = np.r_[np.zeros(P.shape[1]), -np.inf]
+        sol = lsq_linear(X, y, bounds=(lb, np.inf), method="bvls", tol=1e-14)
+        r = X @ sol.x - y
+        return sol.x[:-1], float(sol.x[-1]), float(np.sqrt(np.mean(r * r)))
+
+    @staticmethod
+    def _lags(x: np.ndarray, p: int) -> np.ndarray:
+        """Columns ``x_{k−1}, …, x_{k−p}`` for ``k = p … N−1``; x may be 1-D or 2-D."""
+        n = x.shape[0]
+        return np.stack([x[p - j - 1:n - j - 1] for j in range(p)], axis=1)
+
+    def _fit_dynamic(self, P, y, p, max_iter, tol):
+        n, m = P.shape
+        target = y[p:]
+        ylag = -self._lags(y, p)  # columns multiply a_1 … a_p
+        plag = self._lags(P, p)  # (N−p, p, m)
+        ones = np.ones((n - p, 1))
+        # Bai: unconstrained over-parameterised regression, rank-one split of Θ = b wᵀ
+        X = np.column_stack([ylag, plag.reshape(n - p, p * m), ones])
+        theta, *_ = np.linalg.lstsq(X, target, rcond=None)
+        big = theta[p:p + p * m].reshape(p, m)
+        uu, ss, vt = np.linalg.svd(big)
+        b = uu[:, 0] * ss[0]
+        w = vt[0]
+        if w.sum() < 0:
+            b, w = -b, -w
+        w = np.maximum(w, 0.0)
+        prev = np.inf
+        it = 0
+        for it in range(1, max_iter + 1):  # noqa: B007 - it is reported
+            # a, w ≥ 0, c with b fixed
+            F = np.einsum("kjm,j->km", plag, b)
+            X1 = np.column_stack([ylag, F, ones])
+            lb = np.r_[np.full(p, -np.inf), np.zeros(m), -np.inf]
+            sol = lsq_linear(X1, target, bounds=(lb, np.inf), method="bvls", tol=1e-14)
+            w = sol.x[p:p + m]
+            if not np.any(w > 0):
+                raise NotInvertibleError("all Prandtl–Ishlinskii weights fitted to zero")
+            # a, b, c with w fixed
+            V = self._lags(P @ w, p)
+            X2 = np.column_stack([ylag, V, ones])
+            th, *_ = np.linalg.lstsq(X2, target, rcond=None)
+            b = th[p:2 * p]
+            r = X2 @ th - target
+            res = float(np.sqrt(np.mean(r * r)))
+            if prev - res <= tol * max(res, 1e-300) or res == 0.0:
+                break
+            prev = res
+        a = np.r_[1.0, th[:p]]
+        c = th[-1]
+        gain = b.sum() / a.sum()
+        if gain == 0 or not np.isfinite(gain):
+            raise NotInvertibleError("the identified lag has zero DC gain")
+        # unit-DC-gain lag; Γ carries the static gain (a negative gain is not monotone)
+        if gain < 0:
+            raise NotInvertibleError("the identified static gain is negative")
+        return a, np.r_[0.0, b / gain], w * gain, c, res, it
+
+    # --------------------------------------------------------------------- use
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "weights_"):
+            raise InputError("model", "is not fitted; call fit(u, y) first")
+
+    def hysteresis_output(self, u: ArrayLike) -> np.ndarray:
+        """The identified operator ``Γ[u]`` from rest."""
+        self._check_fitted()
+        return pi_operator(u, self.thresholds_, self.weights_)
+
+    def predict(self, u: ArrayLike) -> np.ndarray:
+        """Free-run output for the input ``u`` from rest: ``y = G(q) Γ[u] + offset``."""
+        v = self.hysteresis_output(u)
+        return lfilter(self.b_, self.a_, v) + self.offset_
+
+    def inverse(self, *, u_min: float = -np.inf, u_max: float = np.inf) -> PIInverseCompensator:
+        """Kuhnen's inverse of the static part as a feed-forward compensator.
+
+        Raises
+        ------
+        NotInvertibleError
+            If the fitted linear weight ``w_0`` is zero.
+        """
+        self._check_fitted()
+        return PIInverseCompensator(self.thresholds_, self.weights_, offset=self.offset_,
+                                    u_min=u_min, u_max=u_max)
