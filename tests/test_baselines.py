@@ -167,12 +167,38 @@ def test_fit_on_other_plant_gives_a_usable_model():
     model = PrandtlIshlinskiiModel().fit(u, y)
     assert np.all(model.weights_ >= 0) and np.all(np.isfinite(model.predict(u)))
     assert rms(model.predict(u) - y) < 0.2 * np.std(y)
+    # a bounded linear share makes it invertible
+    frac = 0.05
+    model = PrandtlIshlinskiiModel(min_linear_fraction=frac).fit(u, y)
+    assert model.weights_[0] >= frac * model.weights_.sum() * (1 - 1e-12)
+    assert rms(model.predict(u) - y) < 0.2 * np.std(y)
+    r = 0.5 * y
+    u_c = model.inverse(u_min=plant.u_min, u_max=plant.u_max).compensate(r)
+    assert np.all(np.isfinite(u_c)) and u_c.min() >= plant.u_min and u_c.max() <= plant.u_max
+
+
+@pytest.mark.parametrize("frac", [0.0, 0.3, 0.6])
+def test_linear_share_bound_static(frac):
+    rng = np.random.default_rng(9)
+    thr, w = random_pi(rng, 6)
+    w[0] = 0.01  # the truth violates the bound unless frac == 0
+    u = 4 * filtered_noise(3000, fs=800, seed=9)
+    y = pi_operator(u, thr, w)
+    model = PrandtlIshlinskiiModel(thresholds=thr, lag_order=0, min_linear_fraction=frac)
+    model.fit(u, y)
+    assert model.weights_[0] >= frac * model.weights_.sum() * (1 - 1e-12)
+    if frac == 0.0:
+        np.testing.assert_allclose(model.weights_, w, atol=1e-9)
+    else:
+        assert model.rmse_ > 1e-6
 
 
 @pytest.mark.parametrize("kwargs, data, arg", [
     ({"n_operators": 0}, None, "n_operators"),
     ({"lag_order": -1}, None, "lag_order"),
     ({"thresholds": [0.5, 1.0]}, None, "thresholds"),
+    ({"min_linear_fraction": 1.0}, None, "min_linear_fraction"),
+    ({"min_linear_fraction": -0.1}, None, "min_linear_fraction"),
     ({}, (np.ones(500), np.ones(500)), "u"),
     ({}, (np.zeros(10), np.zeros(10)), "u"),
     ({}, (np.arange(500.0), np.zeros(400)), "u"),

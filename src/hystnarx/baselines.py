@@ -311,6 +311,13 @@ def _check_limit(value: float, name: str) -> float:
 
 
 # -------------------------------------------------------------------- identification
+def _linear_share(m: int, frac: float) -> np.ndarray:
+    """``T`` with ``w = T ω``: ``w_0 = ω_0 + f/(1−f) Σ_{i≥1} ω_i``, so ``w_0 ≥ f Σ w``."""
+    T = np.eye(m)
+    T[0, 1:] = frac / (1.0 - frac)
+    return T
+
+
 class PrandtlIshlinskiiModel:
     """A Prandtl–Ishlinskii operator + linear lag identified from input/output data.
 
@@ -324,6 +331,12 @@ class PrandtlIshlinskiiModel:
     lag_order : int
         Order of the linear lag ``A(q) y = B(q) v + c`` (numerator and denominator of this
         order, one sample of delay); 0 for a static operator ``y = Γ[u] + c``.
+    min_linear_fraction : float
+        Lower bound ``f`` (0 ≤ f < 1; default 0) of the linear part's share of the weights,
+        ``w_0 ≥ f Σ_i w_i``. Kuhnen's inverse needs ``w_0 > 0``; a plant without a linear
+        part (a backlash) fits ``w_0 = 0``, and a small ``f`` gives an invertible, steep model
+        instead. Enforced exactly by the substitution ``w_0 = ω_0 + f/(1−f) Σ_{i≥1} ω_i``,
+        ``w_i = ω_i`` (``ω ≥ 0``), which keeps the fit a bounded least-squares problem.
     max_iter : int
         Alternating least-squares sweeps (module docstring).
     tol : float
@@ -353,12 +366,14 @@ class PrandtlIshlinskiiModel:
         n_operators: int = 10,
         thresholds: Sequence[float] | None = None,
         lag_order: int = 2,
+        min_linear_fraction: float = 0.0,
         max_iter: int = 50,
         tol: float = 1e-12,
     ) -> None:
         self.n_operators = n_operators
         self.thresholds = thresholds
         self.lag_order = lag_order
+        self.min_linear_fraction = min_linear_fraction
         self.max_iter = max_iter
         self.tol = tol
 
@@ -371,6 +386,9 @@ class PrandtlIshlinskiiModel:
         p = check_scalar(self.lag_order, "lag_order", integer=True, low=0, high=8)
         max_iter = check_scalar(self.max_iter, "max_iter", integer=True, low=1)
         tol = check_scalar(self.tol, "tol", nonnegative=True)
+        frac = check_scalar(self.min_linear_fraction, "min_linear_fraction", nonnegative=True)
+        if frac >= 1.0:
+            raise InputError("min_linear_fraction", f"must be < 1, got {frac:g}")
         if self.thresholds is None:
             m = check_scalar(self.n_operators, "n_operators", integer=True, low=1, high=1000)
             span = float(u.max() - u.min())
@@ -386,11 +404,11 @@ class PrandtlIshlinskiiModel:
             raise InputError("u", f"needs at least {4 * (m + 2 * p + 1)} samples, got {n}")
         P = _play_matrix(u, thr, np.zeros(m))
         if p == 0:
-            w, c, res = self._fit_static(P, y)
+            w, c, res = self._fit_static(P, y, frac)
             a, b = np.ones(1), np.ones(1)
             it = 1
         else:
-            a, b, w, c, res, it = self._fit_dynamic(P, y, p, max_iter, tol)
+            a, b, w, c, res, it = self._fit_dynamic(P, y, p, max_iter, tol, frac)
         self.thresholds_ = thr
         self.weights_ = w
         self.a_ = a
@@ -401,12 +419,14 @@ class PrandtlIshlinskiiModel:
         return self
 
     @staticmethod
-    def _fit_static(P: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, float]:
-        X = np.column_stack([P, np.ones(P.shape[0])])
+    def _fit_static(P: np.ndarray, y: np.ndarray, frac: float
+                    ) -> tuple[np.ndarray, float, float]:
+        T = _linear_share(P.shape[1], frac)
+        X = np.column_stack([P @ T, np.ones(P.shape[0])])
         lb = np.r_[np.zeros(P.shape[1]), -np.inf]
         sol = lsq_linear(X, y, bounds=(lb, np.inf), method="bvls", tol=1e-14)
         r = X @ sol.x - y
-        return sol.x[:-1], float(sol.x[-1]), float(np.sqrt(np.mean(r * r)))
+        return T @ sol.x[:-1], float(sol.x[-1]), float(np.sqrt(np.mean(r * r)))
 
     @staticmethod
     def _lags(x: np.ndarray, p: int) -> np.ndarray:
@@ -414,7 +434,7 @@ class PrandtlIshlinskiiModel:
         n = x.shape[0]
         return np.stack([x[p - j - 1:n - j - 1] for j in range(p)], axis=1)
 
-    def _fit_dynamic(self, P, y, p, max_iter, tol):
+    def _fit_dynamic(self, P, y, p, max_iter, tol, frac):
         n, m = P.shape
         target = y[p:]
         ylag = -self._lags(y, p)  # columns multiply a_1 … a_p
@@ -430,15 +450,16 @@ class PrandtlIshlinskiiModel:
         if w.sum() < 0:
             b, w = -b, -w
         w = np.maximum(w, 0.0)
+        T = _linear_share(m, frac)
         prev = np.inf
         it = 0
         for it in range(1, max_iter + 1):  # noqa: B007 - it is reported
             # a, w ≥ 0, c with b fixed
             F = np.einsum("kjm,j->km", plag, b)
-            X1 = np.column_stack([ylag, F, ones])
+            X1 = np.column_stack([ylag, F @ T, ones])
             lb = np.r_[np.full(p, -np.inf), np.zeros(m), -np.inf]
             sol = lsq_linear(X1, target, bounds=(lb, np.inf), method="bvls", tol=1e-14)
-            w = sol.x[p:p + m]
+            w = T @ sol.x[p:p + m]
             if not np.any(w > 0):
                 raise NotInvertibleError("all Prandtl–Ishlinskii weights fitted to zero")
             # a, b, c with w fixed
