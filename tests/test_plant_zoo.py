@@ -335,3 +335,26 @@ def test_bad_drift_raises(kwargs, arg):
     with pytest.raises(InputError) as exc:
         Drift(**kwargs)
     assert exc.value.argument == arg
+
+
+# ------------------------------------------------------------- with the rest of the library
+@pytest.mark.parametrize("name, kp, ki", [("prandtl-ishlinskii", 0.5, 10.0),
+                                          ("bouc-wen-actuator", 1.0, 300.0),
+                                          ("backlash", 0.5, 10.0)])
+def test_compiled_closed_loop_and_daq(name, kp, ki):
+    from hystnarx.control.loop import closed_loop
+    from hystnarx.control.pid import PID
+    from hystnarx.plants import DAQ
+
+    plant = make_plant(name, drift=Drift(ramp_duration_s=3.0, gain_scale_end=0.8))
+    lo, hi = plant.output_range
+    r = np.full(round(6 * plant.fs), lo + 0.6 * (hi - lo))
+    r[:round(plant.fs)] = lo + 0.3 * (hi - lo)
+    pid = PID(kp, ki, dt=1 / plant.fs, u_min=plant.u_min, u_max=plant.u_max)
+    res = closed_loop(plant, r, pid=pid, u_min=plant.u_min, u_max=plant.u_max)
+    assert res.u.min() >= plant.u_min and res.u.max() <= plant.u_max
+    assert abs(res.y[-1] - r[-1]) < 1e-6 * (hi - lo)  # integral action despite the drift
+    daq = DAQ(plant, input_range=plant.input_range, output_range=(lo - hi, 2 * hi - lo),
+              seed=0)
+    y = daq.simulate(r)
+    assert np.all(np.isfinite(y)) and y.shape == r.shape
