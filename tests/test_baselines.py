@@ -162,7 +162,7 @@ def test_model_inverse_beats_static_linear_inverse_on_pi_plant():
 def test_fit_on_other_plant_gives_a_usable_model():
     """On a backlash (w_0 = 0 in truth) the fit stays finite; the inverse may not exist."""
     plant = Backlash()
-    u = filtered_noise(fs=plant.fs, duration=10, rms=2.0, seed=2)
+    u = filtered_noise(fs=plant.fs, duration=5, rms=2.0, seed=2)
     y = plant.simulate(u)
     model = PrandtlIshlinskiiModel().fit(u, y)
     assert np.all(model.weights_ >= 0) and np.all(np.isfinite(model.predict(u)))
@@ -215,3 +215,42 @@ def test_model_bad_arguments(kwargs, data, arg):
 def test_unfitted_model():
     with pytest.raises(InputError):
         PrandtlIshlinskiiModel().predict([0.0, 1.0])
+
+
+def test_output_error_jacobian_matches_finite_differences():
+    from hystnarx.baselines import _linear_share, _output_error_problem
+
+    rng = np.random.default_rng(0)
+    thr, _ = random_pi(rng, 5)
+    u = 3 * filtered_noise(400, fs=800, seed=0)
+    P = play_outputs(u, thr)
+    y = rng.standard_normal(400)
+    for p in (1, 2, 3):
+        T = _linear_share(thr.size, 0.2)
+        _, resid, jac, _ = _output_error_problem(P, y, p, T)
+        # a stable A: poles at 0.9, 0.5, 0.2 (first p of them)
+        a = np.poly([0.9, 0.5, 0.2][:p])[1:]
+        x = np.r_[a, rng.uniform(0.01, 0.1, p - 1), rng.uniform(0.1, 1.0, thr.size), 0.3]
+        J = jac(x)
+        eps = 1e-6
+        for i in range(x.size):
+            dx = np.zeros_like(x)
+            dx[i] = eps
+            fd = (resid(x + dx) - resid(x - dx)) / (2 * eps)
+            np.testing.assert_allclose(J[:, i], fd, atol=1e-6 * (1 + np.max(np.abs(fd))))
+
+
+def test_output_error_is_robust_to_measurement_noise():
+    """ARX is biased by noise at 800 Hz; the output-error refinement recovers the lag."""
+    plant = PrandtlIshlinskii()
+    u = np.clip(filtered_noise(fs=plant.fs, duration=10, rms=1.6, seed=4), -5, 5)
+    y = plant.simulate(u) + 0.01 * np.random.default_rng(4).standard_normal(u.size)
+    arx = PrandtlIshlinskiiModel(method="equation-error").fit(u, y)
+    oe = PrandtlIshlinskiiModel(method="output-error").fit(u, y)
+    _, den, _ = cont2discrete(([plant.omega_n**2],
+                               [1.0, 2 * plant.zeta * plant.omega_n, plant.omega_n**2]),
+                              1 / plant.fs, "zoh")
+    assert np.max(np.abs(oe.a_ - den)) < 1e-3 < np.max(np.abs(arx.a_ - den))
+    assert oe.rmse_ < 0.5 * arx.rmse_
+    assert oe.rmse_ < 0.02  # ≈ the noise level 0.01
+    assert oe.weights_.sum() == pytest.approx(plant.weights.sum(), rel=0.02)

@@ -35,8 +35,11 @@ Identification (:class:`PrandtlIshlinskiiModel`)
     linear in the products ``b_l w_i``: it is solved unconstrained by least squares and split
     by a rank-one SVD (Bai 1998), then refined by alternating least squares — ``a, c`` and
     ``w ≥ 0`` by bounded least squares (``scipy.optimize.lsq_linear``) with ``b`` fixed,
-    ``a, b, c`` by ``numpy.linalg.lstsq`` with ``w`` fixed. Finally ``B`` is normalised to
-    unit DC gain, so that ``Γ`` carries the static gain. With ``lag_order=0`` the model is the
+    ``a, b, c`` by ``numpy.linalg.lstsq`` with ``w`` fixed. ``B`` is normalised to unit DC
+    gain, so that ``Γ`` carries the static gain. This equation-error (ARX) estimate is
+    exact on noise-free data but biased by measurement noise; by default it then starts an
+    output-error refinement (free-run least squares, ``scipy.optimize.least_squares`` with
+    ``w ≥ 0``). With ``lag_order=0`` the model is the
     static operator ``y = Γ[u] + c``; with ``n_operators=1`` (the threshold-0 play only) it
     is a linear ARX model, whose inverse ``u = (r − c) / g`` is the naive static linear
     compensator.
@@ -58,10 +61,10 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
-from scipy.optimize import lsq_linear
+from scipy.optimize import least_squares, lsq_linear
 from scipy.signal import lfilter
 
-from ._validation import as_signal, check_same_length, check_scalar
+from ._validation import as_signal, check_choice, check_same_length, check_scalar
 from .errors import InputError, NotInvertibleError
 
 __all__ = [
@@ -72,6 +75,8 @@ __all__ = [
     "play_outputs",
 ]
 
+
+_OE_MAX_NFEV = 40  # output-error refinement: trust-region iterations at most
 
 # ------------------------------------------------------------------------- kernels
 @njit(cache=True)
@@ -311,6 +316,90 @@ def _check_limit(value: float, name: str) -> float:
 
 
 # -------------------------------------------------------------------- identification
+def _bounded_lstsq(X: np.ndarray, t: np.ndarray, lb: np.ndarray) -> np.ndarray:
+    """``min ‖X x − t‖`` subject to ``x ≥ lb``, solved on the QR-reduced problem.
+
+    With ``X = Q R``, ``‖X x − t‖² = ‖R x − Qᵀ t‖² + const``: bounded-variable least squares
+    (``lsq_linear``, BVLS) on the small triangular system.
+    """
+    q, r = np.linalg.qr(X)
+    sol = lsq_linear(r, q.T @ t, bounds=(lb, np.inf), method="bvls", tol=1e-15)
+    return sol.x
+
+
+def _output_error_problem(P: np.ndarray, y: np.ndarray, p: int, T: np.ndarray):
+    """``unpack``, residual and analytic Jacobian of the free-run criterion.
+
+    Parameters ``x = (a_1 … a_p, b_1 … b_{p−1}, ω, offset)``; ``b_p = A(1) − Σ_{l<p} b_l``
+    keeps the lag's DC gain at 1 (so the scale of ``w = T ω`` is identifiable). With
+    ``y_s = (B/A) v`` and ``v = P w``: ``∂y_s/∂a_j = (1/A)(q^{−p} v − q^{−j} y_s)``,
+    ``∂y_s/∂b_l = (1/A)(q^{−l} v − q^{−p} v)``, ``∂y_s/∂ω = (B/A) P T``.
+    """
+    m = P.shape[1]
+    PT = P @ T
+    big = 1e6 * (np.std(y) + 1.0)
+
+    def unpack(x):
+        af = np.r_[1.0, x[:p]]
+        bf = np.r_[0.0, x[p:2 * p - 1], 0.0]
+        bf[p] = af.sum() - bf[1:p].sum()
+        return af, bf, T @ x[2 * p - 1:2 * p - 1 + m], x[-1]
+
+    def unstable(af):
+        return bool(np.any(np.abs(np.roots(af)) >= 1.0))
+
+    def resid(x):
+        af, bf, wf, off = unpack(x)
+        if unstable(af):
+            return np.full(y.size, big)
+        return lfilter(bf, af, P @ wf) + off - y
+
+    def shift(x, j):
+        return np.r_[np.zeros(j), x[:x.size - j]]
+
+    def jac(x):
+        af, bf, wf, _ = unpack(x)
+        J = np.zeros((y.size, x.size))
+        if unstable(af):
+            return J
+        v = P @ wf
+        g = lfilter([1.0], af, v)
+        h = lfilter([1.0], af, lfilter(bf, af, v))
+        gp = shift(g, p)
+        for j in range(1, p + 1):
+            J[:, j - 1] = gp - shift(h, j)
+        for j in range(1, p):
+            J[:, p + j - 1] = shift(g, j) - gp
+        J[:, 2 * p - 1:2 * p - 1 + m] = lfilter(bf, af, PT, axis=0)
+        J[:, -1] = 1.0
+        return J
+
+    return unpack, resid, jac, unstable
+
+
+def _refine_output_error(P, y, a, b, w, offset, frac):
+    """Free-run least squares over (a, b_1 … b_{p−1}, ω ≥ 0, offset), from the ARX estimate.
+
+    Keeps the starting estimate when it is unstable or when the refinement does not lower
+    the criterion.
+    """
+    p = a.size - 1
+    m = P.shape[1]
+    T = _linear_share(m, frac)
+    unpack, resid, jac, unstable = _output_error_problem(P, y, p, T)
+    if unstable(a):
+        return a, b, w, offset
+    omega0 = np.maximum(np.linalg.lstsq(T, w, rcond=None)[0], 0.0)
+    lb = np.r_[np.full(2 * p - 1, -np.inf), np.zeros(m), -np.inf]
+    x0 = np.clip(np.r_[a[1:], b[1:p], omega0, offset], lb, np.inf)
+    sol = least_squares(resid, x0, jac=jac, bounds=(lb, np.inf), method="trf",
+                        x_scale="jac", ftol=1e-10, xtol=1e-10, gtol=1e-10, max_nfev=_OE_MAX_NFEV)
+    if not np.sum(sol.fun**2) <= np.sum(resid(x0) ** 2):
+        return a, b, w, offset
+    af, bf, wf, off = unpack(sol.x)
+    return af, bf, wf, float(off)
+
+
 def _linear_share(m: int, frac: float) -> np.ndarray:
     """``T`` with ``w = T ω``: ``w_0 = ω_0 + f/(1−f) Σ_{i≥1} ω_i``, so ``w_0 ≥ f Σ w``."""
     T = np.eye(m)
@@ -331,6 +420,13 @@ class PrandtlIshlinskiiModel:
     lag_order : int
         Order of the linear lag ``A(q) y = B(q) v + c`` (numerator and denominator of this
         order, one sample of delay); 0 for a static operator ``y = Γ[u] + c``.
+    method : {"output-error", "equation-error"}
+        ``"equation-error"`` stops after the alternating least squares (an ARX criterion:
+        exact on noise-free data, biased by measurement noise, which pulls the lag's poles
+        away from 1 at high sample rates). ``"output-error"`` (default) then minimises the
+        free-run error ``y − G(q) Γ[u] − offset`` over the lag, the weights (``≥ 0``) and
+        the offset with ``scipy.optimize.least_squares`` (bounded trust region), starting
+        from the equation-error estimate.
     min_linear_fraction : float
         Lower bound ``f`` (0 ≤ f < 1; default 0) of the linear part's share of the weights,
         ``w_0 ≥ f Σ_i w_i``. Kuhnen's inverse needs ``w_0 > 0``; a plant without a linear
@@ -355,7 +451,9 @@ class PrandtlIshlinskiiModel:
     b_ : ndarray
         Numerator ``[0, b_1, …, b_p]`` of the lag, unit DC gain.
     rmse_ : float
-        Equation-error RMSE of the fit.
+        RMSE of the free-run output ``predict(u) − y`` on the fitted data.
+    equation_rmse_ : float
+        RMSE of the equation-error (ARX) stage.
     n_iter_ : int
         Alternating sweeps done.
     """
@@ -366,6 +464,7 @@ class PrandtlIshlinskiiModel:
         n_operators: int = 10,
         thresholds: Sequence[float] | None = None,
         lag_order: int = 2,
+        method: str = "output-error",
         min_linear_fraction: float = 0.0,
         max_iter: int = 50,
         tol: float = 1e-12,
@@ -373,6 +472,7 @@ class PrandtlIshlinskiiModel:
         self.n_operators = n_operators
         self.thresholds = thresholds
         self.lag_order = lag_order
+        self.method = method
         self.min_linear_fraction = min_linear_fraction
         self.max_iter = max_iter
         self.tol = tol
@@ -386,6 +486,7 @@ class PrandtlIshlinskiiModel:
         p = check_scalar(self.lag_order, "lag_order", integer=True, low=0, high=8)
         max_iter = check_scalar(self.max_iter, "max_iter", integer=True, low=1)
         tol = check_scalar(self.tol, "tol", nonnegative=True)
+        method = check_choice(self.method, "method", ("output-error", "equation-error"))
         frac = check_scalar(self.min_linear_fraction, "min_linear_fraction", nonnegative=True)
         if frac >= 1.0:
             raise InputError("min_linear_fraction", f"must be < 1, got {frac:g}")
@@ -409,12 +510,19 @@ class PrandtlIshlinskiiModel:
             it = 1
         else:
             a, b, w, c, res, it = self._fit_dynamic(P, y, p, max_iter, tol, frac)
+        offset = float(c / np.sum(a))
+        if p > 0 and method == "output-error":
+            a, b, w, offset = _refine_output_error(P, y, a, b, w, offset, frac)
         self.thresholds_ = thr
         self.weights_ = w
         self.a_ = a
         self.b_ = b
-        self.offset_ = float(c / np.sum(a))
-        self.rmse_ = float(res)
+        self.offset_ = offset
+        self.equation_rmse_ = float(res)
+        sim = lfilter(b, a, P @ w) + offset
+        if not np.all(np.isfinite(sim)):
+            raise NotInvertibleError("the identified lag is unstable")
+        self.rmse_ = float(np.sqrt(np.mean((sim - y) ** 2)))
         self.n_iter_ = it
         return self
 
@@ -424,9 +532,9 @@ class PrandtlIshlinskiiModel:
         T = _linear_share(P.shape[1], frac)
         X = np.column_stack([P @ T, np.ones(P.shape[0])])
         lb = np.r_[np.zeros(P.shape[1]), -np.inf]
-        sol = lsq_linear(X, y, bounds=(lb, np.inf), method="bvls", tol=1e-14)
-        r = X @ sol.x - y
-        return T @ sol.x[:-1], float(sol.x[-1]), float(np.sqrt(np.mean(r * r)))
+        x = _bounded_lstsq(X, y, lb)
+        r = X @ x - y
+        return T @ x[:-1], float(x[-1]), float(np.sqrt(np.mean(r * r)))
 
     @staticmethod
     def _lags(x: np.ndarray, p: int) -> np.ndarray:
@@ -454,12 +562,13 @@ class PrandtlIshlinskiiModel:
         prev = np.inf
         it = 0
         for it in range(1, max_iter + 1):  # noqa: B007 - it is reported
-            # a, w ≥ 0, c with b fixed
+            # a, w ≥ 0, c with b fixed (B(1) > 0: a positive static gain)
+            if b.sum() < 0:
+                b = -b
             F = np.einsum("kjm,j->km", plag, b)
             X1 = np.column_stack([ylag, F @ T, ones])
             lb = np.r_[np.full(p, -np.inf), np.zeros(m), -np.inf]
-            sol = lsq_linear(X1, target, bounds=(lb, np.inf), method="bvls", tol=1e-14)
-            w = T @ sol.x[p:p + m]
+            w = T @ _bounded_lstsq(X1, target, lb)[p:p + m]
             if not np.any(w > 0):
                 raise NotInvertibleError("all Prandtl–Ishlinskii weights fitted to zero")
             # a, b, c with w fixed
