@@ -8,13 +8,14 @@ first call reported apart). Real-time factor = signal duration / best wall time 
 in the same run as the reference (``ratio_vs_circuit``).
 
 Open loop: on each plant a :class:`~hystnarx.baselines.PrandtlIshlinskiiModel` (10 plays,
-second-order lag) and a linear ARX(2, 2) (the same model with the threshold-0 play only) are
-identified from 60 s of that excitation (seed 1); the references (seed-free) are a 0.2 Hz
+second-order lag) and a linear second-order model (the same with the threshold-0 play only)
+are identified from 60 s of that excitation (seed 1), by each fitting method (output error,
+the default, and equation error); the references (seed-free) are a 0.2 Hz
 sine and a 0.1/0.3/0.7 Hz multisine over ±40 % of the plant's output range around its
 middle, 20 s each. Kuhnen's inverse of the PI model (clipped to the actuator range) and the
 static linear inverse ``u = (r − c)/g`` are applied open loop; the tracking RMSE of each and
-their ratio are printed. Where the unconstrained fit has no linear part (``w_0 = 0``, the
-backlash) it is refitted with ``min_linear_fraction=0.05``. No feedback: the lag's phase
+their ratio are printed. Where the fitted linear share ``w_0/Σw`` is below 5 % (the
+backlash has none) it is refitted with ``min_linear_fraction=0.05``. No feedback: the lag's phase
 stays in both errors; the ``*_vs_lagged`` figures compare the output with the reference
 passed through the identified lag instead (``G(q) r``), which leaves the hysteresis the
 compensator failed to cancel.
@@ -35,12 +36,12 @@ import numpy as np
 from scipy.signal import lfilter
 
 from hystnarx.baselines import PrandtlIshlinskiiModel
-from hystnarx.errors import NotInvertibleError
 from hystnarx.plants import make_plant
 from hystnarx.signals import filtered_noise, multisine, sine
 
 ZOO = ("prandtl-ishlinskii", "bouc-wen-actuator", "backlash")
 LINEAR_SHARE = 0.05
+METHODS = ("output-error", "equation-error")
 
 
 def excitation(plant, seconds: float, seed: int) -> np.ndarray:
@@ -78,14 +79,23 @@ def plant_settle(plant) -> int:
     return round(0.5 * plant.fs)
 
 
+def fit_pi(u_id: np.ndarray, y_id: np.ndarray, method: str) -> tuple:
+    """PI model by ``method``; refitted with a bounded linear share if ``w_0/Σw < 5 %``."""
+    model = PrandtlIshlinskiiModel(n_operators=10, lag_order=2, method=method).fit(u_id, y_id)
+    share = model.weights_[0] / model.weights_.sum()
+    note = None
+    if share < LINEAR_SHARE:  # fixed rule, not tuned: an inverse steeper than 20× the mean
+        note = (f"linear share w_0/Σw = {share:.2g} < {LINEAR_SHARE}: refitted with "
+                f"min_linear_fraction={LINEAR_SHARE}")
+        model = PrandtlIshlinskiiModel(n_operators=10, lag_order=2, method=method,
+                                       min_linear_fraction=LINEAR_SHARE).fit(u_id, y_id)
+    return model, note
+
+
 def open_loop(name: str, seconds: float) -> dict:
     plant = make_plant(name)
     u_id = excitation(plant, seconds, seed=1)
     y_id = plant.simulate(u_id)
-    t = time.perf_counter()
-    model = PrandtlIshlinskiiModel(n_operators=10, lag_order=2).fit(u_id, y_id)
-    fit_s = time.perf_counter() - t
-    linear = PrandtlIshlinskiiModel(n_operators=1, lag_order=2).fit(u_id, y_id)
     lo, hi = plant.output_range
     mid, amp = (lo + hi) / 2, 0.4 * (hi - lo)
     refs = {
@@ -93,29 +103,33 @@ def open_loop(name: str, seconds: float) -> dict:
         "multisine": multisine(fs=plant.fs, duration=20, frequencies=[0.1, 0.3, 0.7],
                                amplitudes=[amp / 2, amp / 4, amp / 8], offset=mid),
     }
-    out: dict = {"fit_seconds": fit_s, "model_fit_rmse": model.rmse_, "references": {}}
-    try:
+    out: dict = {}
+    skip = plant_settle(plant)
+    for method in METHODS:
+        t = time.perf_counter()
+        model, note = fit_pi(u_id, y_id, method)
+        fit_s = time.perf_counter() - t
+        linear = PrandtlIshlinskiiModel(n_operators=1, lag_order=2, method=method)
+        linear.fit(u_id, y_id)
+        row_m: dict = {"fit_seconds": fit_s, "model_fit_rmse": model.rmse_,
+                       "linear_fit_rmse": linear.rmse_, "references": {}}
+        if note:
+            row_m["note"] = note
         comp = model.inverse(u_min=plant.u_min, u_max=plant.u_max)
-    except NotInvertibleError as exc:
-        # refit with the linear share bounded to 5 % of the weights (fixed rule, not tuned)
-        out["note"] = (f"unconstrained fit not invertible ({exc}); refitted with "
-                       f"min_linear_fraction={LINEAR_SHARE}")
-        model = PrandtlIshlinskiiModel(n_operators=10, lag_order=2,
-                                       min_linear_fraction=LINEAR_SHARE).fit(u_id, y_id)
-        comp = model.inverse(u_min=plant.u_min, u_max=plant.u_max)
-    for key, r in refs.items():
-        u_lin = np.clip((r - linear.offset_) / linear.weights_[0], plant.u_min, plant.u_max)
-        # the reference through the identified lag, from rest at the reference's start
-        r_lag = lfilter(model.b_, model.a_, r - r[0]) + r[0]
-        y_lin = plant.simulate(u_lin)
-        row = {"rmse_linear_inverse": rms(y_lin - r),
-               "rmse_linear_inverse_vs_lagged": rms((y_lin - r_lag)[plant_settle(plant):])}
-        if comp is not None:
+        for key, r in refs.items():
+            u_lin = np.clip((r - linear.offset_) / linear.weights_[0], plant.u_min, plant.u_max)
+            # the reference through the identified lag, from rest at the reference's start
+            r_lag = lfilter(model.b_, model.a_, r - r[0]) + r[0]
+            y_lin = plant.simulate(u_lin)
             y_pi = plant.simulate(comp.compensate(r))
-            row["rmse_pi_inverse"] = rms(y_pi - r)
-            row["rmse_pi_inverse_vs_lagged"] = rms((y_pi - r_lag)[plant_settle(plant):])
-            row["ratio_linear_over_pi"] = row["rmse_linear_inverse"] / row["rmse_pi_inverse"]
-        out["references"][key] = row
+            row_m["references"][key] = {
+                "rmse_linear_inverse": rms(y_lin - r),
+                "rmse_linear_inverse_vs_lagged": rms((y_lin - r_lag)[skip:]),
+                "rmse_pi_inverse": rms(y_pi - r),
+                "rmse_pi_inverse_vs_lagged": rms((y_pi - r_lag)[skip:]),
+                "ratio_linear_over_pi": rms(y_lin - r) / rms(y_pi - r),
+            }
+        out[method] = row_m
     return out
 
 
@@ -133,7 +147,7 @@ def main(argv: list[str] | None = None) -> dict:
         row["ratio_vs_circuit"] = row["realtime_factor"] / ref["realtime_factor"]
         plants[name] = row
     loops = {name: open_loop(name, args.seconds) for name in ZOO}
-    pi = loops["prandtl-ishlinskii"]["references"]
+    pi = loops["prandtl-ishlinskii"]["output-error"]["references"]
     result = {
         "seconds": args.seconds,
         "circuit_reference": ref,
@@ -153,17 +167,15 @@ def main(argv: list[str] | None = None) -> dict:
               f"first call {p['first_call_seconds']:.2f} s)")
     print("open loop, tracking RMSE (unit of y): linear inverse | PI inverse | ratio"
           "   [against the lagged reference: linear | PI]")
-    for name, o in loops.items():
-        for key, row in o["references"].items():
-            pi_txt = (f"{row['rmse_pi_inverse']:.4f} | {row['ratio_linear_over_pi']:.1f}×"
-                      if "rmse_pi_inverse" in row else "n/a")
-            lag_txt = f"{row['rmse_linear_inverse_vs_lagged']:.2e}"
-            if "rmse_pi_inverse" in row:
-                lag_txt += f" | {row['rmse_pi_inverse_vs_lagged']:.2e}"
-            print(f"  {name:20s} {key:11s} {row['rmse_linear_inverse']:.4f} | {pi_txt}"
-                  f"   [{lag_txt}]")
-        if "note" in o:
-            print(f"  {name}: {o['note']}")
+    for name, by_method in loops.items():
+        for method, o in by_method.items():
+            for key, row in o["references"].items():
+                print(f"  {name:19s} {method:15s} {key:11s} {row['rmse_linear_inverse']:.4f}"
+                      f" | {row['rmse_pi_inverse']:.4f} | {row['ratio_linear_over_pi']:4.1f}×"
+                      f"   [{row['rmse_linear_inverse_vs_lagged']:.2e}"
+                      f" | {row['rmse_pi_inverse_vs_lagged']:.2e}]")
+            if "note" in o:
+                print(f"  {name} ({method}): {o['note']}")
     return result
 
 
