@@ -279,7 +279,7 @@ def test_step_drift(name):
     y = make_plant(name, drift=Drift(step_time_s=2.0, step_gain_scale=1.2)).simulate(u)
     # the gain factor acts on the lag input from sample k_step: y[k_step] is still nominal
     np.testing.assert_array_equal(y[:k_step + 1], y_nom[:k_step + 1])
-    # and a gain step (no width change) on the same history is exactly a 20 % larger drive
+    # from then on the drive is 20 % larger
     assert np.max(np.abs(y[k_step + 1:] - y_nom[k_step + 1:])) > 0.01 * np.ptp(y_nom)
 
 
