@@ -108,7 +108,7 @@ def cluster_coefficients(model: PolynomialNARX) -> dict[Cluster, float]:
 def cluster_table(model: PolynomialNARX, *, precision: int = 4, latex: bool = False) -> str:
     """A printable table of the cluster coefficients (Def. 5).
 
-    Columns: cluster, name Σ_… (compact text such as ``Σ_{y sign(dy)}``, or the LaTeX form
+    Columns: cluster, name ``Σ_…`` (compact text such as ``Σ_{y sign(dy)}``, or the LaTeX form
     ``\\Sigma_{y\\,\\operatorname{sign}(\\Delta y)}`` with ``latex=True``), coefficient,
     member terms.
     """
@@ -606,7 +606,7 @@ def stability_interval(
 
     *Exact* case — one output lag, every output term linear in y and free of sign(y): the
     derivative a = ∂F/∂y_{k−1} does not depend on ȳ and is a polynomial in f, so the set
-    |a(f)| < 1 is found exactly from the real roots of a(f) = ±1. If a depends on x̄ (terms
+    ``|a(f)| < 1`` is found exactly from the real roots of a(f) = ±1. If a depends on x̄ (terms
     such as ``y*x1``), ``x_bar`` is needed. For eq. 13 this reproduces the paper:
     loading −1.8687 < x̄3 < 4.1498, unloading −6.3402 < x̄3 < 2.8551.
 
