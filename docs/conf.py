@@ -252,3 +252,29 @@ def write_api_pages(out: Path = DOCS / "api") -> list[str]:
 
 
 write_api_pages()
+
+
+def _data_docstring(app, what, name, obj, options, lines) -> None:
+    """A re-exported constant has its ``#:`` comment in the module defining it, not in the
+    namespace documented; find it there (and never show the docstring of its type)."""
+    if what != "data":
+        return
+    type_doc = " ".join((inspect.getdoc(type(obj)) or "").split())
+    if lines and " ".join(" ".join(lines).split()) != type_doc:
+        return
+    from sphinx.pycode import ModuleAnalyzer
+
+    namespace, _, attr = name.rpartition(".")
+    for modname in sorted(m for m in sys.modules if m == namespace or m.startswith(namespace + ".")):
+        try:
+            docs = ModuleAnalyzer.for_module(modname).find_attr_docs()
+        except Exception:  # noqa: BLE001 - a module without source
+            continue
+        if ("", attr) in docs:
+            lines[:] = list(docs[("", attr)])
+            return
+    lines[:] = []
+
+
+def setup(app) -> None:
+    app.connect("autodoc-process-docstring", _data_docstring, priority=400)

@@ -8,6 +8,7 @@ NARX Model", IEEE Access, 2019.
 
 from __future__ import annotations
 
+#: The package version (PEP 440), defined here only: the wheel's metadata reads it.
 __version__ = "0.1.0"
 
 from .errors import (
