@@ -28,7 +28,7 @@ import hystnarx  # noqa: E402
 
 project = "hystnarx"
 author = "the hystnarx developers"
-copyright = "2026, the hystnarx developers"  # noqa: A001
+copyright = "2026, the hystnarx developers"
 release = hystnarx.__version__
 version = ".".join(release.split(".")[:2])
 
@@ -265,10 +265,11 @@ def _data_docstring(app, what, name, obj, options, lines) -> None:
     from sphinx.pycode import ModuleAnalyzer
 
     namespace, _, attr = name.rpartition(".")
-    for modname in sorted(m for m in sys.modules if m == namespace or m.startswith(namespace + ".")):
+    inside = (m for m in sys.modules if m == namespace or m.startswith(namespace + "."))
+    for modname in sorted(inside):
         try:
             docs = ModuleAnalyzer.for_module(modname).find_attr_docs()
-        except Exception:  # noqa: BLE001 - a module without source
+        except Exception:  # a module without source
             continue
         if ("", attr) in docs:
             lines[:] = list(docs[("", attr)])

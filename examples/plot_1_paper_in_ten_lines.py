@@ -44,10 +44,12 @@ for label, run in loops.items():
     print(f"{label:13s} tracking RMSE {run.tracking(skip=int(fs)).rmse:.3f} V")
 
 t = np.arange(steps.size) / fs
-fig, ax = plt.subplots(figsize=(8, 4), layout="constrained")
-ax.plot(t, steps, "k", lw=2, label="reference")
-for label, run in loops.items():
-    ax.plot(t, run.y, label=label, alpha=0.8)
-ax.set(xlabel="time (s)", ylabel="output y (V)", title="Closed loop on the circuit (Fig. 9's steps)")
-ax.legend(loc="upper right")
+fig, axes = plt.subplots(2, 1, sharex=True, sharey=True, figsize=(8, 5.5), layout="constrained")
+for ax, (label, run) in zip(axes, loops.items()):
+    ax.plot(t, run.y, color="tab:blue", label="output y")
+    ax.plot(t, steps, "k", lw=1.5, label="reference")
+    ax.set(ylabel="V", title=f"{label} (the same PI gains)")
+    ax.legend(loc="upper right")
+axes[-1].set_xlabel("time (s)")
+fig.suptitle("Closed loop on the circuit (the steps of Table 2)")
 plt.show()

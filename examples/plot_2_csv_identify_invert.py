@@ -8,6 +8,7 @@ the output. Here the file is written first from a simulated plant (the circuit's
 anywhere; with a real record, start at :func:`hystnarx.data.load_signals`.
 """
 
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -67,3 +68,4 @@ ax_c.plot(t, u_ff, ":", label="compensator output u")
 ax_c.set(xlabel="time (s)", ylabel="V", title="Inverse compensation, open loop")
 ax_c.legend(loc="upper right")
 plt.show()
+shutil.rmtree(folder)  # the temporary CSV
