@@ -36,6 +36,7 @@ IGNORE = shutil.ignore_patterns("__pycache__", "*.py[cod]", "*.nbi", "*.nbc", "_
 # runs it explicitly on every CI run.
 pytestmark = [
     pytest.mark.slow,
+    pytest.mark.packaging,
     pytest.mark.skipif(not (REPO / "pyproject.toml").is_file(), reason="needs the source tree"),
 ]
 
