@@ -55,7 +55,9 @@ myst_heading_anchors = 3
 # -- autodoc / autosummary / numpydoc -----------------------------------------------------
 autosummary_generate = True
 autodoc_default_options = {"members": True, "member-order": "bysource"}
-autodoc_typehints = "signature"
+# Signatures without annotations (as SciPy's): the numpydoc "Parameters" sections give the
+# types in words, and expanded aliases such as numpy's ArrayLike would fill screens.
+autodoc_typehints = "none"
 autodoc_preserve_defaults = True
 numpydoc_show_class_members = False  # members are rendered by autodoc on the class page
 numpydoc_class_members_toctree = False
@@ -185,11 +187,11 @@ def _namespace_page(modname: str, title: str, intro: str, homes: dict[int, str])
         if not names:
             continue
         lines += [captions[kind], "-" * len(captions[kind]), "", ".. autosummary::",
-                  "   :toctree: generated", f"   :template: {kind}.rst", "",
+                  "   :toctree: generated", f"   :template: {kind}.rst", "   :nosignatures:", "",
                   *[f"   {n}" for n in names], ""]
     if aliases:
         caption = "Also importable from here"
-        lines += [caption, "-" * len(caption), "", ".. autosummary::", "",
+        lines += [caption, "-" * len(caption), "", ".. autosummary::", "   :nosignatures:", "",
                   *[f"   {n}" for n in aliases], "", ".. toctree::", "   :hidden:", "",
                   *[f"   aliases/{modname}.{n}" for n in aliases], ""]
         for name in aliases:
