@@ -30,7 +30,9 @@ check = hx.hysteresis_check(model, (-2.0, 2.0), period=4000)
 print(check)
 
 h = hx.bounding_structure(model, (-2.0, 2.0), n=201)
-ax = h.plot(
+fig, ax = plt.subplots(figsize=(7, 5), layout="constrained")
+h.plot(
+    ax,
     loops=[(check.x_sim, check.y_sim)],
     loop_labels=["eq. 13 free run, slow triangle"],
 )

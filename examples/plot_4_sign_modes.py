@@ -13,7 +13,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import hystnarx as hx
-from hystnarx.metrics import rmse
 
 eq13 = hx.paper_model()
 print(hx.derive_inverse(eq13, "x1").equation())
@@ -66,7 +65,7 @@ cases = [("eq. 13, online, measured output", eq13, run_online),
 for ax, (title, model, run) in zip(axes, cases):
     for mode in ("previous", "consistent"):
         y = run(model, mode)
-        print(f"{title:38s} {mode:10s}: RMS error {rmse(reference, y):.2e}")
+        print(f"{title:38s} {mode:10s}: RMS error {hx.rmse(reference, y):.2e}")
         ax.plot(t, y - reference, label=f"sign_mode={mode!r}")
     ax.set_title(title)
     ax.set_ylabel("tracking error")
