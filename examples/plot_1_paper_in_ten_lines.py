@@ -15,7 +15,7 @@ import numpy as np
 
 import hystnarx as hx
 from hystnarx.control import PID, identify_tf, tune_pid
-from hystnarx.control.loop import closed_loop
+from hystnarx.closedloop import closed_loop
 from hystnarx.signals import filtered_noise, staircase
 
 fs = 800.0

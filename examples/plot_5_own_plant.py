@@ -23,7 +23,7 @@ from numba import njit
 
 import hystnarx as hx
 from hystnarx.control import PID
-from hystnarx.control.loop import LoopController, closed_loop
+from hystnarx.closedloop import LoopController, closed_loop
 from hystnarx.plants import CompiledPlant, Plant
 from hystnarx.signals import filtered_noise, staircase
 
@@ -73,7 +73,7 @@ for label, comp in (("PI + inverse", compensator), ("PI alone", None)):
 
 # %%
 # The same controller online, one sample at a time, as it would run on a rig:
-# :class:`hystnarx.control.loop.LoopController` turns ``(r_k, y_k)`` into ``u_k``. It gives
+# :class:`hystnarx.closedloop.LoopController` turns ``(r_k, y_k)`` into ``u_k``. It gives
 # the compiled loop's output sample for sample.
 controller = LoopController(PID(0.3, 0.15, dt=1.0, u_min=-5, u_max=5), compensator,
                             u_min=-5, u_max=5)
