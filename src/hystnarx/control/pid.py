@@ -18,14 +18,32 @@ or samples when the gains were tuned on a model in sample time):
       D_k = T_f/(T_f + h) · D_{k−1} + K_d/(T_f + h) · (d_k − d_{k−1}),   d_k = c r_k − y_k
 
 * output ``v_k = K_p (b r_k − y_k) + I_k + D_k``, ``u_k = sat(v_k)`` within
-  ``[u_min, u_max]``, with anti-windup:
+  ``[u_min, u_max]``, with anti-windup (Åström & Hägglund, *Advanced PID Control*, ISA 2006,
+  §3.5 "Windup"):
 
-  - ``"back-calculation"``: ``I_k ← I_k + k_t h (u_k − v_k)`` after the output is formed
-    (tracking gain ``k_t`` in 1/time; default ``1/T_t`` with ``T_t = √(T_i T_d)`` for a PID
-    and ``T_t = T_i`` for a PI, ``T_i = K_p/K_i``, ``T_d = K_d/K_p``);
-  - ``"clamping"`` (conditional integration): the increment ``K_i h e_k`` is dropped when
-    the unsaturated output is beyond a limit and the error pushes further that way;
+  - ``"back-calculation"`` (tracking): ``I_k ← I_k + k_t h (u_k − v_k)`` after the output is
+    formed. The default tracking time is Åström–Hägglund's ``T_t = √(T_i T_d)`` for a PID
+    and ``T_t = T_i`` for a PI (``T_i = K_p/K_i``, ``T_d = K_d/K_p``), i.e. ``k_t = 1/T_t``,
+    **bounded by** ``k_t h ≤ 1``. The bound is what makes the scheme stable for every gain
+    set: while saturated with a constant error, the excess ``w_k = v_k − u_k`` obeys
+    ``w_{k+1} = (1 − k_t h) w_k + K_i h e``, which converges (without changing sign) for
+    ``0 < k_t h ≤ 1`` and oscillates or diverges for ``k_t h > 1`` (e.g. ``T_i`` = 0.01
+    sample gave ``k_t h ≈ 92``: output 1, −1, 1, … then NaN). ``k_t h = 1`` resets the
+    integrator at once so that the unsaturated output equals the limit. An explicit
+    ``kt`` with ``kt·dt > 1`` is rejected.
+  - ``"clamping"`` (conditional integration): the integrator moves freely when the output
+    is inside the limits or when the increment drives the output back towards them; an
+    increment that pushes further into a limit is cut so that the unsaturated output just
+    reaches the limit (``I_k = max(I_{k−1}, u_max − P_k − D_k)`` at the upper limit, and
+    symmetrically), never beyond it, and the output is then the limit exactly. So the
+    integrator still integrates towards the set point when ``K_i h e`` exceeds the room
+    left below the limit (dropping the whole increment stalled the output at ``K_p e``).
   - ``"none"``: the output is clipped, the integrator is left alone.
+
+  The clamp never lets a NaN through: finite inputs give a finite output inside the
+  limits; a non-finite internal value (only possible through floating-point overflow of
+  inputs near 1e308, or with infinite limits) makes the kernel return NaN, which
+  :meth:`PID.step` turns into :class:`~hystnarx.errors.DivergenceError`.
 
 The arithmetic lives in one compiled kernel (:func:`pid_step`), used both by
 :meth:`PID.step` and by compiled closed loops through :meth:`PID.compiled`, so online and
@@ -42,7 +60,7 @@ import numpy as np
 from numba import njit
 
 from .._validation import check_choice, check_scalar
-from ..errors import InputError
+from ..errors import DivergenceError, InputError
 from .tf import TransferFunction
 
 _AW = ("back-calculation", "clamping", "none")
@@ -145,19 +163,54 @@ def pid_step(params, state, r, y):  # pragma: no cover - compiled
     inc = ki * h * e
     integ = state[0] + inc
     v = p + integ + dterm
-    if aw == 1.0:  # clamping
-        if (v > umax and inc > 0.0) or (v < umin and inc < 0.0):
-            integ = state[0]
+    at_limit = False
+    if aw == 1.0:  # clamping: conditional integration (module docstring)
+        if v > umax and inc > 0.0:
+            room = umax - p - dterm
+            integ = room if room > state[0] else state[0]
+            if integ > state[0] + inc:
+                integ = state[0] + inc
             v = p + integ + dterm
-    u = v
-    if u > umax:
-        u = umax
-    elif u < umin:
-        u = umin
-    if aw == 0.0:  # back-calculation
+            at_limit = True
+            u = umax
+        elif v < umin and inc < 0.0:
+            room = umin - p - dterm
+            integ = room if room < state[0] else state[0]
+            if integ < state[0] + inc:
+                integ = state[0] + inc
+            v = p + integ + dterm
+            at_limit = True
+            u = umin
+    if not at_limit:
+        if v > umax:
+            u = umax
+        elif v < umin:
+            u = umin
+        elif v == v:
+            u = v
+        else:  # NaN (overflow): never clipped into a valid-looking output
+            u = np.nan
+    if aw == 0.0:  # back-calculation, k_t h ≤ 1 (module docstring)
         integ += kt * h * (u - v)
+    if not (abs(integ) < np.inf and abs(dterm) < np.inf and abs(u) < np.inf):
+        u = np.nan  # overflow: PID.step raises DivergenceError
     state[0] = integ
     return u
+
+
+def default_tracking_gain(kp: float, ki: float, kd: float, dt: float) -> float:
+    """Back-calculation tracking gain ``k_t = min(1/T_t, 1/dt)`` (1/time).
+
+    Åström & Hägglund (2006, §3.5): ``T_t = √(T_i T_d)`` for a PID, ``T_t = T_i`` for a PI
+    (``T_i = kp/ki``, ``T_d = kd/kp``), bounded so that ``k_t·dt ≤ 1`` (module docstring);
+    ``1/dt`` (reset to the limit in one sample) without integral or proportional action.
+    """
+    if ki > 0 and kp > 0:
+        ti = kp / ki
+        td = kd / kp
+        tt = math.sqrt(ti * td) if td > 0 else ti
+        return min(1.0 / tt, 1.0 / dt)
+    return 1.0 / dt
 
 
 class CompiledPID(NamedTuple):
@@ -197,7 +250,8 @@ class PID:
     anti_windup : {"back-calculation", "clamping", "none"}
         See the module docstring.
     kt : float, optional
-        Back-calculation tracking gain (1/time). Default ``1/T_t`` (module docstring).
+        Back-calculation tracking gain (1/time), ``0 ≤ kt ≤ 1/dt``. Default
+        :func:`default_tracking_gain`: ``min(1/T_t, 1/dt)`` (module docstring).
     b, c : float
         Setpoint weights on the proportional and derivative paths (``c = 0`` by default:
         no derivative kick on a reference step).
@@ -255,14 +309,13 @@ class PID:
             raise InputError("u_max", f"must exceed u_min ({self.u_min:g}), got {self.u_max:g}")
         self.anti_windup = check_choice(anti_windup, "anti_windup", _AW)
         if kt is None:
-            if self.ki > 0 and self.kp > 0:
-                ti = self.kp / self.ki
-                td = self.kd / self.kp
-                tt = math.sqrt(ti * td) if td > 0 else ti
-                kt = 1.0 / tt
-            else:
-                kt = 1.0 / self.dt
+            kt = default_tracking_gain(self.kp, self.ki, self.kd, self.dt)
         self.kt = check_scalar(kt, "kt", nonnegative=True)
+        if self.kt * self.dt > 1.0:
+            raise InputError("kt", f"kt·dt = {self.kt * self.dt:g} > 1 makes back-calculation "
+                                   "unstable (the integrator overshoots the limit); use "
+                                   f"kt ≤ 1/dt = {1.0 / self.dt:g}")
+        self._k = 0
         self.b = check_scalar(b, "b")
         self.c = check_scalar(c, "c")
         self._params = np.array(
@@ -298,6 +351,7 @@ class PID:
         """
         u0 = check_scalar(u0, "u0")
         self._state[:] = 0.0
+        self._k = 0
         if (r0 is None) != (y0 is None):
             raise InputError("y0" if y0 is None else "r0", "give both r0 and y0, or neither")
         if r0 is None:
@@ -317,7 +371,13 @@ class PID:
         y = float(y)
         if not (math.isfinite(r) and math.isfinite(y)):
             raise InputError("r" if not math.isfinite(r) else "y", "must be finite")
-        return pid_step(self._params, self._state, r, y)
+        u = pid_step(self._params, self._state, r, y)
+        k = self._k
+        self._k += 1
+        if u != u:
+            raise DivergenceError(f"PID: output became non-finite at step {k} (floating-point "
+                                  f"overflow; r = {r:g}, y = {y:g})", sample=k)
+        return u
 
     @property
     def state(self) -> np.ndarray:
