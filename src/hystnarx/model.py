@@ -494,6 +494,40 @@ class NARXPlant(Plant):
         self._hist = hist
         self._params = pack_model(self.model._table, self.model.coefficients, L)
 
+    def simulate(self, u: ArrayLike) -> np.ndarray:
+        """As :meth:`Plant.simulate`, but a diverging model raises like :meth:`free_run`.
+
+        Raises
+        ------
+        DivergenceError
+            At the first sample whose output exceeds the model's divergence limit
+            (:meth:`PolynomialNARX.free_run`'s ``limit`` default) or is not finite.
+        """
+        y = super().simulate(u)
+        self._check_divergence(y, 0)
+        return y
+
+    def step(self, u: float) -> float:
+        """As :meth:`Plant.step`; raises :class:`DivergenceError` when the output diverges."""
+        y = super().step(u)
+        self._n_steps = getattr(self, "_n_steps", 0) + 1
+        self._check_divergence(np.array([y]), self._n_steps)
+        return y
+
+    def reset(self) -> float:
+        """Return to the initial history; return ``y_0``."""
+        self._n_steps = 0
+        return super().reset()
+
+    def _check_divergence(self, y: np.ndarray, offset: int) -> None:
+        lim = self.model._limit(None)
+        bad = ~(np.abs(y) <= lim)
+        if bad.any():
+            k = offset + int(np.argmax(bad))
+            raise DivergenceError(
+                f"plant simulation diverged at sample {k} (|y| exceeded {lim:g} or became "
+                "NaN)", sample=k)
+
     def compiled(self) -> CompiledPlant:
         """Compiled step over a packed copy of the model (see :func:`narx_step`)."""
         L = self.model.start
