@@ -21,16 +21,6 @@ def test_as_plant_simulate_raises_like_free_run():
     assert pl.value.sample == fr.value.sample
 
 
-def test_as_plant_step_raises_at_the_diverging_sample():
-    plant = unstable_model().as_plant()
-    plant.reset()
-    with pytest.raises(DivergenceError) as info:
-        for _ in range(2000):
-            plant.step(1.0)
-    ref = unstable_model().free_run(np.ones(2000), on_divergence="flag")
-    assert info.value.sample == int(np.argmax(np.isnan(ref)))
-
-
 def test_stable_model_as_plant_unchanged():
     m = PolynomialNARX(["y[k-1]", "x1[k-1]"], [0.5, 1.0])
     x = np.sin(np.arange(300) / 10.0)

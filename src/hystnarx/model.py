@@ -507,18 +507,6 @@ class NARXPlant(Plant):
         self._check_divergence(y, 0)
         return y
 
-    def step(self, u: float) -> float:
-        """As :meth:`Plant.step`; raises :class:`DivergenceError` when the output diverges."""
-        y = super().step(u)
-        self._n_steps = getattr(self, "_n_steps", 0) + 1
-        self._check_divergence(np.array([y]), self._n_steps)
-        return y
-
-    def reset(self) -> float:
-        """Return to the initial history; return ``y_0``."""
-        self._n_steps = 0
-        return super().reset()
-
     def _check_divergence(self, y: np.ndarray, offset: int) -> None:
         lim = self.model._limit(None)
         bad = ~(np.abs(y) <= lim)

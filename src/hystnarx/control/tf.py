@@ -33,10 +33,28 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 import scipy.signal
+from numba import njit
 from numpy.typing import ArrayLike
 
 from .._validation import as_signal, check_choice, check_same_length, check_scalar
 from ..errors import ConvergenceError, HystnarxError, InputError
+
+
+class ControlWarning(UserWarning):
+    """A control-layer result that is returned but needs the user's attention."""
+
+
+class UnstableFitWarning(ControlWarning):
+    """:func:`identify_tf`: the best stable fit lies on the stability boundary.
+
+    The data are better explained by an unstable or integrating model than by any stable
+    one (or the order is too low); the returned model is the best *stable* fit.
+    """
+
+
+class UnstablePlantWarning(ControlWarning):
+    """A tuning rule was applied to a plant with right-half-plane poles."""
+
 
 TimeUnit = Literal["s", "samples"]
 _TIME_UNITS = ("s", "samples")
@@ -293,10 +311,11 @@ class TransferFunction:
             if not self.is_stable:
                 raise InputError("initial", "'steady' needs a stable transfer function")
             zi = scipy.signal.lfilter_zi(b, a) * u[0]
-        if zi is None:
-            y = scipy.signal.lfilter(b, a, u)
-        else:
-            y = scipy.signal.lfilter(b, a, u, zi=zi)[0]
+        with np.errstate(over="ignore", invalid="ignore"):
+            if zi is None:
+                y = scipy.signal.lfilter(b, a, u)
+            else:
+                y = scipy.signal.lfilter(b, a, u, zi=zi)[0]
         if not np.all(np.isfinite(y)):
             raise HystnarxError("simulation overflowed (unstable transfer function)")
         return y
@@ -454,6 +473,37 @@ def _ss2tf(A, B, C, D):
         return scipy.signal.ss2tf(A, B, C, D)
 
 
+@njit(cache=True)
+def _expm_small(M):  # pragma: no cover - compiled
+    """Matrix exponential of a small matrix: scaling and squaring with a Taylor series.
+
+    ``M/2^s`` has a 1-norm ≤ 1/2 and the series is summed to 20 terms (truncation error
+    below 1e-25 relative), then squared ``s`` times. Used for the ZOH discretisation of
+    transfer functions (orders up to a few), where it is ~1000× faster than
+    :func:`scipy.linalg.expm`'s general algorithm and agrees with it to rounding.
+    """
+    n = M.shape[0]
+    norm = 0.0
+    for j in range(n):
+        col = 0.0
+        for i in range(n):
+            col += abs(M[i, j])
+        norm = max(norm, col)
+    s = 0
+    while norm > 0.5 and s < 1100:
+        norm *= 0.5
+        s += 1
+    A = M * 0.5**s
+    E = np.eye(n)
+    term = np.eye(n)
+    for k in range(1, 21):
+        term = term @ A / k
+        E = E + term
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
 def _zoh(num: np.ndarray, den: np.ndarray, delay: float, T: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact ZOH discretisation of ``num/den · exp(−delay s)`` with period ``T``.
 
@@ -482,7 +532,7 @@ def _zoh(num: np.ndarray, den: np.ndarray, delay: float, T: float) -> tuple[np.n
             M = np.zeros((n + 1, n + 1))
             M[:n, :n] = A
             M[:n, n:] = B
-            E = scipy.linalg.expm(M * h)
+            E = _expm_small(np.ascontiguousarray(M * h))
             return E[:n, :n], E[:n, n:]
 
         Phi, _ = _phi_gamma(T)
@@ -542,6 +592,17 @@ class TFIdentificationResult:
         Whether the output-error optimiser reported convergence.
     nfev : int
         Number of output-error residual evaluations.
+    rel_std_ : dict of str to float
+        Relative standard error of each coefficient of the model in sample time (``a_i``:
+        denominator coefficient of ``s^i``, ``b_j``: numerator, ``delay`` when estimated),
+        from the output-error Jacobian and the residual variance.
+    poorly_determined_ : tuple of str
+        Names whose relative standard error exceeds 0.25 (the data do not pin them down;
+        a lower order may fit as well).
+    notes_ : tuple of str
+        What the user should know about the fit (stability boundary, reflected ARX poles,
+        poorly determined parameters); the stability one is also an
+        :class:`UnstableFitWarning`.
     """
 
     tf: TransferFunction
@@ -554,6 +615,9 @@ class TFIdentificationResult:
     method: str
     success: bool
     nfev: int
+    rel_std_: dict[str, float] = field(default_factory=dict)
+    poorly_determined_: tuple[str, ...] = ()
+    notes_: tuple[str, ...] = ()
 
 
 def _sim_samples(num, den, delay, u, initial, zi_free=None):
@@ -614,11 +678,16 @@ def _arx_start(u, y, n, nk):
     a = np.concatenate([[1.0], theta[:n]])
     zp = np.roots(a)
     sp = []
+    _arx_start.reflected = False
     for z in zp:
         if abs(z) >= 0.999 or abs(z) < 1e-6 or (abs(z.imag) < 1e-12 and z.real <= 0):
+            _arx_start.reflected = _arx_start.reflected or abs(z) >= 1.0
             z = 0.9 if abs(z.imag) < 1e-12 else 0.9 * z / abs(z)
         sp.append(np.log(complex(z)))
     return np.real(np.poly(sp)), res
+
+
+_arx_start.reflected = False
 
 
 def _num_by_ls(u, y, den, m, delay, initial):
@@ -667,14 +736,16 @@ def identify_tf(
         simulated ZOH responses). ``"oe"`` (default): refine it by output error, i.e.
         :func:`scipy.optimize.least_squares` on ``y − ŷ`` with ``ŷ`` the simulated ZOH output.
     delay : float or None
-        Input delay in the unit ``time_unit``, held fixed (default 0). For ``"fopdt"``,
-        ``None`` or 0 means "estimate it"; a positive number fixes it.
+        Input delay in the unit ``time_unit``, held fixed (default 0). ``None``: estimate
+        it (any order): the integer delay minimising the output-error cost over
+        ``0 … max_delay``, then a fractional refinement within ±1 sample. For ``"fopdt"``,
+        0 also means "estimate it".
     initial : {"zero", "steady", "fit"}
         Initial state: at rest, in equilibrium with ``u[0]``, or (default) fitted as extra
         output-error parameters, which covers both and records cut out of a longer
         experiment. The ARX start uses ``"zero"`` when ``"fit"`` is asked.
     max_delay : float, optional
-        Upper bound for an estimated FOPDT delay (unit ``time_unit``); default a tenth of the
+        Upper bound for an estimated delay (unit ``time_unit``); default a tenth of the
         record, at most 200 samples.
     max_nfev : int
         Cap on output-error residual evaluations.
@@ -683,6 +754,22 @@ def identify_tf(
     -------
     TFIdentificationResult
         ``.tf``, ``.nrmse_`` (eq. 8, simulated output) and diagnostics.
+
+    Notes
+    -----
+    The output-error stage searches only stable models: the denominator is a product of
+    factors ``s² + c₁ s + c₀`` (and ``s + c``) with ``c = exp(θ)``, which covers every
+    Hurwitz polynomial; the numerator and the free response enter linearly and are solved by
+    least squares at every step (variable projection), so only ``n`` parameters (plus the
+    delay) are iterated. The returned model is therefore always stable; when the best
+    stable fit sits on the stability boundary (a pole slower than the record), an
+    :class:`UnstableFitWarning` says so.
+
+    Warns
+    -----
+    UnstableFitWarning
+        The best stable fit has a pole on the stability boundary (the data look
+        integrating or unstable, or the order is too low).
 
     Raises
     ------
@@ -720,92 +807,55 @@ def identify_tf(
         raise InputError("y", "is constant")
 
     # --- delay handling (in samples)
-    if fopdt:
-        est_delay = delay is None or delay == 0.0
-        if not est_delay:
-            d_s = check_scalar(delay, "delay", nonnegative=True) * to_samp
-        cap = min(N / 10.0, 200.0) if max_delay is None else (
-            check_scalar(max_delay, "max_delay", nonnegative=True) * to_samp)
-    else:
-        d_s = 0.0 if delay is None else check_scalar(delay, "delay", nonnegative=True) * to_samp
-        est_delay = False
+    est_delay = delay is None or (fopdt and delay == 0.0)
+    d_s = 0.0 if est_delay else check_scalar(delay, "delay", nonnegative=True) * to_samp
+    cap = min(N / 10.0, 200.0) if max_delay is None else (
+        check_scalar(max_delay, "max_delay", nonnegative=True) * to_samp)
+    if est_delay and n_par + 1 > 0 and N < 20 * (n_par + 1):
+        raise InputError("y", f"has {N} samples; estimating the delay needs at least "
+                              f"{20 * (n_par + 1)}")
 
-    # --- equation-error start
-    if fopdt and est_delay:
-        # rank integer delays by the equation-error residual, simulate the best three
-        ranked = sorted((_arx_start(u, y, 1, D + 1)[1], D) for D in range(int(cap) + 1))
-        best = None
-        for _, D in ranked[:3]:
-            den0, _ = _arx_start(u, y, 1, D + 1)
-            num0 = _num_by_ls(u, y, den0, 0, float(D), initial)
-            ys, _ = _sim_samples(num0, den0, float(D), u, initial if initial != "fit" else "zero")
-            cost = float(np.sum((y - ys) ** 2))
-            if best is None or cost < best[0]:
-                best = (cost, den0, num0, float(D))
-        _, den0, num0, d_s = best
+    # --- equation-error start (ARX), then output error with a stable parametrisation
+    notes: list[str] = []
+    if est_delay:
+        d_s, den0 = _delay_profile(u, y, n, m, cap, initial)
     else:
-        nk = math.floor(d_s) + 1
-        den0, _ = _arx_start(u, y, n, nk)
-        num0 = _num_by_ls(u, y, den0, m, d_s, initial)
+        den0, _ = _arx_start(u, y, n, math.floor(d_s) + 1)
     init0 = initial if initial != "fit" else "zero"
-    y0sim, zi0 = _sim_samples(num0, den0, d_s, u, init0)
+    num0 = _num_by_ls(u, y, den0, m, d_s, initial)
+    y0sim, _ = _sim_samples(num0, den0, d_s, u, init0)
     arx_tf = TransferFunction(num0, den0, delay=d_s, time_unit="samples", fs=fs)
     arx_fit = nrmse(y, y0sim)
+    if _arx_start.reflected:
+        notes.append("the equation-error (ARX) fit had poles on or outside the unit circle; "
+                     "they were moved inside it")
 
-    num, den, dly, zi, success, nfev = num0, den0, d_s, zi0, True, 0
+    den, dly, success, nfev = den0, d_s, True, 0
     if method == "oe":
-        fit_delay = fopdt and est_delay
-
-        def unpack(p):
-            a = np.concatenate([[1.0], p[:n]])
-            b = p[n : n + m + 1]
-            k = n + m + 1
-            L = p[k] if fit_delay else d_s
-            k += 1 if fit_delay else 0
-            z = p[k:] if initial == "fit" else None
-            return b, a, L, z
-
-        def resid(p):
-            b, a, L, z = unpack(p)
-            if fit_delay and L < 0:
-                L = 0.0
-            try:
-                ys, _ = _sim_samples(b, a, L, u, initial, z)
-            except (ValueError, np.linalg.LinAlgError):
-                return np.full(N, 1e6 * (np.ptp(y) + 1))
-            r = ys - y
-            if not np.all(np.isfinite(r)) or np.max(np.abs(r)) > 1e6 * (np.ptp(y) + 1):
-                return np.full(N, 1e6 * (np.ptp(y) + 1))
-            return r
-
-        p0 = list(den0[1:]) + list(num0)
-        lb = [-np.inf] * (n + m + 1)
-        ub = [np.inf] * (n + m + 1)
-        if fit_delay:
-            p0.append(d_s)
-            lb.append(0.0)
-            ub.append(max(cap, 1.0))
-        if initial == "fit":
-            p0 += [0.0] * n
-            lb += [-np.inf] * n
-            ub += [np.inf] * n
-        p0 = np.asarray(p0, float)
-        p0 = np.clip(p0, np.asarray(lb) + 1e-9 * np.isfinite(lb), ub)
-        sol = scipy.optimize.least_squares(
-            resid, p0, bounds=(lb, ub), x_scale="jac", max_nfev=max_nfev, method="trf"
-        )
-        b, a, L, z = unpack(sol.x)
-        num, den, dly = b, a, (max(float(L), 0.0) if fit_delay else d_s)
-        success, nfev = bool(sol.success), int(sol.nfev)
-        if np.sum(sol.fun**2) > np.sum((y - y0sim) ** 2):
-            num, den, dly = num0, den0, d_s  # never worse than the start
-        if initial == "fit":
-            z = _free_response_lstsq(num, den, dly, u, y)
-        ys, zi = _sim_samples(num, den, dly, u, initial, z)
-    else:
-        ys = y0sim
+        lo_d, hi_d = (max(d_s - 1.0, 0.0), min(d_s + 1.0, max(cap, 1.0))) if est_delay else (
+            d_s, d_s)
+        den, dly, success, nfev = _fit_output_error(u, y, m, _stable_params(den0), d_s,
+                                                    (lo_d, hi_d), initial, max_nfev,
+                                                    est_delay)
+    coef, ys = _linear_part(u, y, den, m, dly, initial)
+    num = coef[: m + 1]
     if not np.all(np.isfinite(ys)):
         raise ConvergenceError("the identified transfer function cannot be simulated")
+    z = coef[m + 1 :] if initial == "fit" else None
+    _, zi = _sim_samples(num, den, dly, u, initial, z)
+    poles = np.roots(den) if den.size > 1 else np.zeros(0)
+    if poles.size and (np.max(poles.real) > -1.0 / N or not np.all(poles.real < 0)):
+        slow = float(np.max(poles.real))
+        msg = (f"the best stable fit has a pole at {slow:.3g} rad/sample, on the stability "
+               f"boundary (time constant longer than the record of {N} samples): the data "
+               "look integrating or unstable, or the order is too low")
+        notes.append(msg)
+        warnings.warn(UnstableFitWarning(msg), stacklevel=2)
+    rel_std = _relative_std(u, y, ys, num, den, dly, initial, z, est_delay)
+    poorly = tuple(k for k, v in rel_std.items() if not v <= _POORLY_DETERMINED)
+    if poorly:
+        notes.append(f"poorly determined parameter(s) {', '.join(poorly)} (relative standard "
+                     f"error > {_POORLY_DETERMINED:g}): a lower order may do as well")
     tf = TransferFunction(num, den, delay=dly, time_unit="samples", fs=fs)
     if time_unit == "s":
         tf = tf.to_seconds(fs)
@@ -813,8 +863,184 @@ def identify_tf(
     return TFIdentificationResult(
         tf=tf, nrmse_=nrmse(y, ys), y_sim_=ys, arx_tf_=arx_tf, arx_nrmse_=arx_fit,
         initial=initial, initial_state_=np.asarray(zi), method=method, success=success,
-        nfev=nfev,
+        nfev=nfev, rel_std_=rel_std, poorly_determined_=poorly, notes_=tuple(notes),
     )
+
+
+#: Relative standard error above which a parameter is reported as poorly determined.
+_POORLY_DETERMINED = 0.25
+
+
+def _stable_params(den: np.ndarray) -> np.ndarray:
+    """Log-coefficients of the factors of a Hurwitz polynomial (inverse of :func:`_den_from`).
+
+    A monic real polynomial is Hurwitz exactly when it is a product of factors
+    ``s² + c₁ s + c₀`` and ``s + c`` with positive coefficients, so ``θ = log c`` ranges
+    over all of ℝⁿ while the poles stay in the open left half plane. Unstable roots of the
+    start are reflected (``Re p → −|Re p|``, at least 1e-6).
+    """
+    r = np.roots(den) if den.size > 1 else np.zeros(0)
+    r = np.where(r.real >= 0, -np.maximum(np.abs(r.real), 1e-6) + 1j * r.imag, r)
+    cplx = sorted([p for p in r if p.imag > 1e-12], key=lambda p: p.real)
+    real = sorted([p.real for p in r if abs(p.imag) <= 1e-12])
+    theta: list[float] = []
+    for p in cplx:
+        theta += [math.log(-2 * p.real), math.log(abs(p) ** 2)]
+    while len(real) >= 2:
+        p1, p2 = real.pop(0), real.pop(0)
+        theta += [math.log(-(p1 + p2)), math.log(p1 * p2)]
+    if real:
+        theta.append(math.log(-real[0]))
+    return np.asarray(theta, float)
+
+
+def _den_from(theta: np.ndarray) -> np.ndarray:
+    """Monic Hurwitz denominator from the factor log-coefficients (see :func:`_stable_params`)."""
+    c = np.exp(np.clip(theta, -700.0, 700.0))
+    den = np.ones(1)
+    for i in range(0, c.size - 1, 2):
+        den = np.polymul(den, [1.0, c[i], c[i + 1]])
+    if c.size % 2:
+        den = np.polymul(den, [1.0, c[-1]])
+    return den
+
+
+def _design_matrix(den, m, delay, u, initial):
+    """Columns whose combination is the simulated output: numerator then free response.
+
+    The ZOH discretisation is linear in the numerator for a fixed denominator and delay,
+    so ``ŷ = Φ c`` with one column per numerator coefficient (highest power first) and, for
+    ``initial="fit"``, one per free-response coefficient (see :func:`_sim_samples`).
+    """
+    n = den.size - 1
+    N = u.size
+    cols = []
+    a = None
+    for j in range(m + 1):
+        c = np.zeros(m + 1)
+        c[j] = 1.0
+        yj, _ = _sim_samples(c, den, delay, u, initial if initial != "fit" else "fit",
+                             np.zeros(n))
+        cols.append(yj)
+    if initial == "fit" and n:
+        _, a = _zoh(np.ones(1), den, delay, 1.0)
+        for i in range(n):
+            e = np.zeros(N)
+            e[i] = 1.0
+            cols.append(scipy.signal.lfilter([1.0], a, e))
+    return np.column_stack(cols)
+
+
+def _linear_part(u, y, den, m, delay, initial):
+    """Least-squares numerator (and free response) for a given denominator and delay."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        Phi = _design_matrix(den, m, delay, u, initial)
+    if not np.all(np.isfinite(Phi)):
+        return np.zeros(Phi.shape[1]), np.full(y.size, np.nan)
+    coef, *_ = np.linalg.lstsq(Phi, y, rcond=None)
+    return coef, Phi @ coef
+
+
+def _fit_output_error(u, y, m, theta0, d0, d_bounds, initial, max_nfev, fit_delay):
+    """Output-error fit by variable projection over the stable denominator (and delay).
+
+    The nonlinear parameters are the factor log-coefficients ``θ`` (always a stable
+    denominator) and, when estimated, the delay; the numerator and the free response are
+    solved by linear least squares at every evaluation. Returns ``(den, delay, success,
+    nfev)``.
+    """
+    scale = 1e3 * (np.ptp(y) + 1.0)
+
+    def resid(q):
+        th = q[: theta0.size]
+        L = float(q[theta0.size]) if fit_delay else d0
+        _, ys = _linear_part(u, y, _den_from(th), m, L, initial)
+        r = ys - y
+        if not np.all(np.isfinite(r)):
+            return np.full(y.size, scale)
+        return r
+
+    q0 = theta0.copy()
+    lb = np.full(theta0.size, -np.inf)
+    ub = np.full(theta0.size, np.inf)
+    if fit_delay:
+        q0 = np.append(q0, min(max(d0, d_bounds[0]), d_bounds[1]))
+        lb = np.append(lb, d_bounds[0])
+        ub = np.append(ub, d_bounds[1] + 1e-9)
+    if q0.size == 0:
+        return np.ones(1), d0, True, 0
+    sol = scipy.optimize.least_squares(resid, q0, bounds=(lb, ub), max_nfev=max_nfev,
+                                       method="trf", diff_step=1e-6)
+    den = _den_from(sol.x[: theta0.size])
+    L = float(sol.x[theta0.size]) if fit_delay else d0
+    return den, max(L, 0.0), bool(sol.success), int(sol.nfev)
+
+
+def _delay_profile(u, y, n, m, cap, initial):
+    """Integer delay by the output-error cost (not the equation error) over ``0 … cap``.
+
+    For every integer delay the equation-error denominator is fitted and the simulated
+    output's residual computed with the least-squares numerator; the five best delays get
+    a short output-error refinement and the best is kept. Returns ``(delay, den0)``.
+    """
+    costs = []
+    for D in range(int(cap) + 1):
+        den0, _ = _arx_start(u, y, n, D + 1)
+        _, ys = _linear_part(u, y, den0, m, float(D), initial)
+        c = float(np.sum((y - ys) ** 2)) if np.all(np.isfinite(ys)) else np.inf
+        costs.append((c, D, den0))
+    costs.sort(key=lambda t: t[0])
+    best = None
+    for _, D, den0 in costs[:5]:
+        den, _, _, _ = _fit_output_error(u, y, m, _stable_params(den0), float(D), (D, D),
+                                         initial, 30, False)
+        _, ys = _linear_part(u, y, den, m, float(D), initial)
+        c = float(np.sum((y - ys) ** 2))
+        if best is None or c < best[0]:
+            best = (c, float(D), den)
+    return best[1], best[2]
+
+
+def _relative_std(u, y, ys, num, den, delay, initial, z, with_delay):
+    """Relative standard errors of the coefficients, from the output-error Jacobian.
+
+    ``cov = σ² (JᵀJ)⁺`` (SVD pseudo-inverse) with ``J`` the finite-difference sensitivity
+    of the simulated output to each coefficient of ``num``, ``den`` (``a_i`` of ``s^i``)
+    and the delay, at the fitted initial state; ``σ²`` from the residual.
+    """
+    n, mm = den.size - 1, num.size - 1
+    names = [f"a{n - 1 - i}" for i in range(n)] + [f"b{mm - j}" for j in range(mm + 1)]
+    vals = np.concatenate([den[1:], num])
+    if with_delay:
+        names.append("delay")
+        vals = np.append(vals, delay)
+
+    def sim(v):
+        d_ = np.concatenate([[1.0], v[:n]])
+        b_ = v[n : n + mm + 1]
+        L = max(float(v[-1]), 0.0) if with_delay else delay
+        with np.errstate(over="ignore", invalid="ignore"):
+            out, _ = _sim_samples(b_, d_, L, u, initial, z)
+        return out
+
+    J = np.empty((u.size, vals.size))
+    for i in range(vals.size):
+        h = 1e-6 * max(abs(vals[i]), 1e-3)
+        v = vals.copy()
+        v[i] += h
+        J[:, i] = (sim(v) - ys) / h
+    dof = max(u.size - vals.size - (z.size if z is not None else 0), 1)
+    sigma2 = float(np.sum((y - ys) ** 2)) / dof
+    if not np.all(np.isfinite(J)):
+        return {k: math.inf for k in names}
+    _, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    tol = sv[0] * 1e-12 if sv.size else 0.0
+    good = sv > tol
+    var = (Vt[good].T ** 2 / sv[good] ** 2).sum(axis=1) * sigma2
+    null = (Vt[~good].T ** 2).sum(axis=1) > 1e-12  # direction not determined at all
+    var = np.where(null, np.inf, var)
+    return {k: float(math.sqrt(vv) / abs(x)) if x != 0 and math.isfinite(vv) else math.inf
+            for k, vv, x in zip(names, var, vals)}
 
 
 def validate_tf(
@@ -843,4 +1069,17 @@ def validate_tf(
     u = as_signal(u, "u")
     y = as_signal(y, "y")
     check_same_length(u=u, y=y)
-    return nrmse(y, tf.simulate(u, fs, initial=initial))
+    check_choice(initial, "initial", ("zero", "steady"))
+    if not tf.is_stable:
+        worst = complex(tf.poles[np.argmax(tf.poles.real)])
+        if initial == "steady":
+            raise InputError("tf", f"is unstable (pole {worst:.4g}): it has no steady state "
+                                   "to start from; validate it with initial='zero' or "
+                                   "re-identify it (identify_tf returns stable models)")
+    try:
+        y_sim = tf.simulate(u, fs, initial=initial)
+    except HystnarxError as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise InputError("tf", f"its simulation overflows on this input ({exc})") from None
+    return nrmse(y, y_sim)

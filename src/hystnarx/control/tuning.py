@@ -17,6 +17,10 @@ With ``crossover=None`` the crossover is the one that maximises the integral gai
 (``K_p`` for P/PD) among those that meet the phase margin with a stable closed loop — this
 lands within about 1 % of pidtune's default on MathWorks' example (READING §6).
 
+When no crossover reaches the target (pure delays, relative-degree-0 plants, …), the
+automatic search returns the best reachable stable design with ``info.target_met = False``
+and a note with the achieved margins, instead of raising (see :func:`tune_pid`, Notes).
+
 When a *fixed* crossover cannot reach the target (a PI can only lag, so it cannot reach 60°
 where the plant's own phase margin is below 60°), the tuner does what reproduces pidtune's
 documented example (1/(s+1)³, ω_c = 1: K_p = 2.83, K_i = 0.0495, PM 44°): it keeps
@@ -35,6 +39,7 @@ All frequencies and times are in the time unit of the plant (rad/s or rad/sample
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
@@ -44,7 +49,7 @@ import scipy.optimize
 from .._validation import check_choice, check_scalar
 from ..errors import ConvergenceError, InputError
 from .pid import PIDGains
-from .tf import TransferFunction, _pade
+from .tf import TransferFunction, UnstablePlantWarning, _pade
 
 _CONTROLLERS = ("P", "PI", "PD", "PID", "PIDF")
 _FOCUS = {"balanced": 4.0, "disturbance-rejection": 2.5, "reference-tracking": 8.0}
@@ -124,8 +129,20 @@ class _Loop:
         return np.polyval(self.num, s) / np.polyval(self.den, s) * np.exp(-self.delay * s)
 
     def closed_loop_stable(self) -> bool:
-        num, den = self.num, self.den
+        """All closed-loop poles in the open left half plane (delay by a Padé approximant).
+
+        With a delay the loop is a neutral system when ``L`` is biproper: it is stable only
+        if also ``|L(∞)| < 1`` (an improper loop with a delay, ``|L| → ∞``, never is).
+        """
+        num = np.trim_zeros(self.num, "f")
+        den = np.trim_zeros(self.den, "f")
+        if num.size == 0:
+            return bool(np.all(np.roots(den).real < 0)) if den.size > 1 else True
         if self.delay > 0:
+            if num.size > den.size:
+                return False
+            if num.size == den.size and abs(num[0] / den[0]) >= 1.0 - 1e-9:
+                return False
             pn, pd = _pade(self.delay, 6)
             num, den = np.polymul(num, pn), np.polymul(den, pd)
         char = np.polyadd(den, num)
@@ -415,12 +432,26 @@ def tune_pid(
     info : TuningInfo
         Achieved crossover, margins, stability, ``target_met`` and ``note``.
 
+    Notes
+    -----
+    The tuner always answers for a proper stable or integrating plant, as ``pidtune`` does.
+    When no crossover below ``w_max`` meets the margin exactly (a pure delay, a
+    relative-degree-0 plant, a near-integrator, …) it returns the best design it can reach
+    (:func:`_best_reachable`: controller phase at its limit minus 1°, the largest-gain design
+    whose margin reaches the target, else the one with the largest margin; if no design is
+    stable at full gain, the gain is reduced to a 6 dB gain margin; a derivative that cannot
+    help, as on a biproper loop with a delay, is dropped), with ``info.target_met = False``
+    and ``info.note`` giving the achieved margins. Every returned design has a stable
+    closed loop (closed-loop poles, the delay by a Padé approximant, and ``|L(∞)| < 1`` for
+    a biproper loop with a delay).
+
     Raises
     ------
     InputError
         Unstable plant (pole with positive real part), improper plant, bad options.
     ConvergenceError
-        No crossover meets the phase margin with a stable closed loop.
+        Only if no stable closed loop exists in the design family at any crossover and any
+        gain down to 1e-9 (e.g. a PI on a double integrator).
     """
     p = _as_tf(plant, "plant")
     controller = check_choice(controller, "controller", _CONTROLLERS)
@@ -459,6 +490,8 @@ def tune_pid(
     def psi_needed(w: np.ndarray) -> np.ndarray:
         return d.pm - math.pi - d.plant_phase(w)
 
+    full_hi_fn = lambda wc: max(full_hi, 100.0 * wc)  # noqa: E731
+    fallback: dict[str, Any] = {}
     if crossover is not None:
         wc = check_scalar(crossover, "crossover", positive=True)
         pmag = float(abs(p.freqresp(np.array([wc]))[0]))
@@ -484,65 +517,52 @@ def tune_pid(
             )
         else:
             g = d.gains(wc, psi, pmag)
+        if not d.loop(g).closed_loop_stable():
+            scaled = _scaled_stable(d, g, full_lo, full_hi_fn(wc))
+            if scaled is not None:
+                g, kappa = scaled
+                notes.append(f"the design at crossover {wc:g} gives an unstable closed loop; "
+                             f"its gain is reduced by a factor {kappa:.3g} (gain margin 6 dB), "
+                             "which moves the crossover")
     else:
         w = np.logspace(math.log10(lo), math.log10(hi), 600)
-        psi = psi_needed(w)
-        if controller == "P":
-            s = np.flatnonzero(np.sign(psi[:-1]) != np.sign(psi[1:]))
-            if s.size == 0:
-                raise ConvergenceError(f"no crossover gives a phase margin of {pm:g}° with a P "
-                                       "controller")
-            i = int(s[0])
-            wc = math.exp(scipy.optimize.brentq(
-                lambda lw: float(psi_needed(np.array([math.exp(lw)]))[0]),
-                math.log(w[i]), math.log(w[i + 1])))
-            g = d.gains(wc, 0.0, float(abs(p.freqresp(np.array([wc]))[0])))
+        found = _exact_design(d, p, w, psi_needed, psi_lo, psi_hi, pm, full_lo, full_hi_fn)
+        if found is not None:
+            wc, g = found
         else:
-            pmag_all = np.abs(p.freqresp(w))
-            feas = (psi > psi_lo) & (psi < psi_hi) & (pmag_all > 0)
-            cand = []
-            for i in np.flatnonzero(feas):
-                g_i = d.gains(float(w[i]), float(psi[i]), float(pmag_all[i]))
-                if d.loop(g_i).closed_loop_stable():
-                    cand.append((d.objective(g_i), i))
-            if not cand:
-                raise ConvergenceError(f"no crossover gives a phase margin of {pm:g}° with a "
-                                       f"stable closed loop ({controller} controller)")
-            cand.sort(reverse=True)
-            wc = None
-            for _, i in cand[:20]:
-                j_lo, j_hi = max(i - 1, 0), min(i + 1, w.size - 1)
-                a, b = math.log(w[j_lo]), math.log(w[j_hi])
-
-                def negobj(lw):
-                    ww = math.exp(lw)
-                    ps = float(psi_needed(np.array([ww]))[0])
-                    if not psi_lo < ps < psi_hi:
-                        return 0.0
-                    gg = d.gains(ww, ps, float(abs(p.freqresp(np.array([ww]))[0])))
-                    return -d.objective(gg)
-
-                res = scipy.optimize.minimize_scalar(negobj, bounds=(a, b), method="bounded",
-                                                     options={"xatol": 1e-10})
-                wt = math.exp(float(res.x))
-                pst = float(psi_needed(np.array([wt]))[0])
-                if not psi_lo < pst < psi_hi:
-                    wt, pst = float(w[i]), float(psi[i])
-                gt = d.gains(wt, pst, float(abs(p.freqresp(np.array([wt]))[0])))
-                mt = _margins_loop(d.loop(gt), full_lo, max(full_hi, 100 * wt))
-                if d.loop(gt).closed_loop_stable() and mt.phase_margin >= pm - 0.5:
-                    wc, g = wt, gt
-                    break
-            if wc is None:
-                raise ConvergenceError(f"no crossover meets a phase margin of {pm:g}° at every "
-                                       f"gain crossing ({controller} controller)")
-    if crossover is None and controller != "P" and wc >= 0.99 * hi:
-        notes.append(f"the crossover is limited by w_max = {hi:g} (the integral gain would "
-                     "keep growing beyond it)")
+            found = _best_reachable(d, p, w, psi_needed, psi_lo, psi_hi, pm, full_lo,
+                                    full_hi_fn)
+            if found is None and controller in ("PD", "PID", "PIDF"):
+                # the derivative cannot help (e.g. a biproper loop with a delay): drop it
+                simpler = "P" if controller == "PD" else "PI"
+                d2 = _Designer(p, simpler, pm, alpha, n_filter)
+                lo2, hi2 = d2.psi_range()
+                exact = _exact_design(d2, p, w, psi_needed, lo2, hi2, pm, full_lo,
+                                      full_hi_fn)
+                found = (*exact, {"kind": "exact"}) if exact is not None else _best_reachable(
+                    d2, p, w, psi_needed, lo2, hi2, pm, full_lo, full_hi_fn)
+                if found is not None:
+                    found[2]["dropped"] = simpler
+                    d = d2
+            if found is None:
+                raise ConvergenceError(
+                    f"no stable closed loop found for a {controller} controller on this plant "
+                    "(crossovers {lo:.3g}…{hi:.3g}, gains reduced down to 1e-9)".format(
+                        lo=lo, hi=hi))
+            wc, g, fallback = found
     lp = d.loop(g)
-    m = _margins_loop(lp, full_lo, max(full_hi, 100 * wc))
+    m = _margins_loop(lp, full_lo, full_hi_fn(wc))
+    met = abs(m.phase_margin - pm) <= 0.5
+    limit = (f"w_max = {hi:g}" if w_max is not None else
+             f"the top of the frequency grid ({hi:.3g}, 1000 × the fastest pole, zero or "
+             "1/delay; set w_max)")
+    if fallback:
+        wc = m.gain_crossover if math.isfinite(m.gain_crossover) else wc
+        notes.append(_fallback_note(fallback, controller, pm, m, met, limit))
+    elif crossover is None and controller != "P" and wc >= 0.99 * hi:
+        notes.append(f"the crossover is limited by {limit} (the integral gain would "
+                     "keep growing beyond it)")
     stable = lp.closed_loop_stable()
-    met = abs(m.phase_margin - pm) <= 0.5 or (controller == "P" and crossover is None)
     if crossover is not None and controller == "P" and not met:
         notes.append(f"a P controller fixes the margin at a given crossover "
                      f"({m.phase_margin:.1f}°)")
@@ -558,6 +578,166 @@ def tune_pid(
         time_unit=p.time_unit,
     )
     return g, info
+
+
+def _exact_design(d, p, w, psi_needed, psi_lo, psi_hi, pm, full_lo, full_hi_fn):
+    """The design meeting the phase margin exactly that maximises the objective, or None."""
+    psi = psi_needed(w)
+    if d.ctrl == "P":
+        s = np.flatnonzero(np.sign(psi[:-1]) != np.sign(psi[1:]))
+        for i in s:
+            wc = math.exp(scipy.optimize.brentq(
+                lambda lw: float(psi_needed(np.array([math.exp(lw)]))[0]),
+                math.log(w[i]), math.log(w[i + 1])))
+            g = d.gains(wc, 0.0, float(abs(p.freqresp(np.array([wc]))[0])))
+            lp = d.loop(g)
+            if lp.closed_loop_stable() and abs(
+                    _margins_loop(lp, full_lo, full_hi_fn(wc)).phase_margin - pm) <= 0.5:
+                return wc, g
+        return None
+    pmag_all = np.abs(p.freqresp(w))
+    feas = (psi > psi_lo) & (psi < psi_hi) & (pmag_all > 0)
+    cand = []
+    for i in np.flatnonzero(feas):
+        g_i = d.gains(float(w[i]), float(psi[i]), float(pmag_all[i]))
+        if d.loop(g_i).closed_loop_stable():
+            cand.append((d.objective(g_i), i))
+    cand.sort(reverse=True)
+    for _, i in cand[:20]:
+        j_lo, j_hi = max(i - 1, 0), min(i + 1, w.size - 1)
+        a, b = math.log(w[j_lo]), math.log(w[j_hi])
+
+        def negobj(lw):
+            ww = math.exp(lw)
+            ps = float(psi_needed(np.array([ww]))[0])
+            if not psi_lo < ps < psi_hi:
+                return 0.0
+            gg = d.gains(ww, ps, float(abs(p.freqresp(np.array([ww]))[0])))
+            return -d.objective(gg)
+
+        res = scipy.optimize.minimize_scalar(negobj, bounds=(a, b), method="bounded",
+                                             options={"xatol": 1e-10})
+        wt = math.exp(float(res.x))
+        pst = float(psi_needed(np.array([wt]))[0])
+        if not psi_lo < pst < psi_hi:
+            wt, pst = float(w[i]), float(psi[i])
+        gt = d.gains(wt, pst, float(abs(p.freqresp(np.array([wt]))[0])))
+        mt = _margins_loop(d.loop(gt), full_lo, full_hi_fn(wt))
+        if d.loop(gt).closed_loop_stable() and mt.phase_margin >= pm - 0.5:
+            return wt, gt
+    return None
+
+
+def _scaled(g: PIDGains, k: float) -> PIDGains:
+    return PIDGains(g.kp * k, g.ki * k, g.kd * k, g.tf, g.time_unit)
+
+
+def _scaled_stable(d, g, full_lo, full_hi, gm_min=2.0):
+    """Largest gain reduction ``κ ≤ 1`` of ``g`` giving a stable loop with GM ≥ ``gm_min``.
+
+    Halves the gain until the closed loop is stable, then sets the gain margin to
+    ``gm_min`` (6 dB) when it is smaller (the gain margin scales as 1/κ). None if no
+    κ ≥ 1e-9 stabilises the loop.
+    """
+    kappa = 1.0
+    while kappa >= 1e-9:
+        gk = _scaled(g, kappa)
+        if d.loop(gk).closed_loop_stable():
+            m = _margins_loop(d.loop(gk), full_lo, full_hi)
+            if m.gain_margin < gm_min:
+                k2 = kappa * m.gain_margin / gm_min
+                g2 = _scaled(g, k2)
+                if d.loop(g2).closed_loop_stable():
+                    return g2, k2
+            return gk, kappa
+        kappa *= 0.5
+    return None
+
+
+def _best_reachable(d, p, w, psi_needed, psi_lo, psi_hi, pm, full_lo, full_hi_fn):
+    """The best design when no crossover meets the phase margin exactly (as pidtune does).
+
+    1. At every crossover of the grid the controller phase is clipped to its range minus 1°
+       (the fixed-crossover rule); among the stable loops, those whose margin reaches the
+       target give the one with the largest objective (``K_i``, or ``K_p`` for P/PD),
+       otherwise the loop with the largest phase margin is kept.
+    2. If none is stable, the gain of each design is reduced (halving, then to a 6 dB gain
+       margin) and the stable design with the largest objective is kept.
+
+    Every design kept has a gain margin of at least 6 dB (gain reduced otherwise).
+    Returns ``(ω_c, gains, description)`` or None.
+    """
+    psi = psi_needed(w)
+    pmag_all = np.abs(p.freqresp(w))
+    eps = 1.0 * _DEG
+    lo_c = psi_lo if d.ctrl == "P" else psi_lo + eps
+    hi_c = psi_hi if d.ctrl == "P" else psi_hi - eps
+    psi_use = np.clip(psi, lo_c, hi_c) if d.ctrl != "P" else np.zeros_like(psi)
+    pm_pred = pm + (psi_use - psi) / _DEG  # margin at this crossover if it is the only one
+    designs: list[tuple[int, PIDGains, bool]] = []
+    for i in np.flatnonzero(pmag_all > 0):
+        g_i = d.gains(float(w[i]), float(psi_use[i]), float(pmag_all[i]))
+        designs.append((i, g_i, d.loop(g_i).closed_loop_stable()))
+    stable = [(i, g) for i, g, ok in designs if ok]
+    if stable:
+        over = [(d.objective(g), i, g) for i, g in stable if pm_pred[i] >= pm - 0.5]
+        over.sort(key=lambda t: t[0], reverse=True)
+        for _, i, g in over[:20]:
+            m = _margins_loop(d.loop(g), full_lo, full_hi_fn(w[i]))
+            if m.phase_margin >= pm - 0.5:
+                return _robust(d, float(w[i]), g, "over", full_lo, full_hi_fn)
+        ranked = sorted(stable, key=lambda t: (pm_pred[t[0]], d.objective(t[1])), reverse=True)
+        best = None
+        for i, g in ranked[:20]:
+            m = _margins_loop(d.loop(g), full_lo, full_hi_fn(w[i]))
+            if best is None or m.phase_margin > best[0]:
+                best = (m.phase_margin, i, g)
+        _, i, g = best
+        return _robust(d, float(w[i]), g, "best", full_lo, full_hi_fn)
+    best = None
+    seen = set()
+    for i, g, _ in designs[:: max(1, len(designs) // 12)]:
+        key = tuple(np.round(np.log([g.kp + 1e-300, g.ki + 1e-300, g.kd + 1e-300]), 6))
+        if key in seen:
+            continue
+        seen.add(key)
+        sc = _scaled_stable(d, g, full_lo, full_hi_fn(w[i]))
+        if sc is not None and (best is None or d.objective(sc[0]) > best[0]):
+            best = (d.objective(sc[0]), i, sc[0], sc[1])
+    if best is None:
+        return None
+    _, i, g, kappa = best
+    return float(w[i]), g, {"kind": "scaled", "kappa": kappa}
+
+
+def _robust(d, wc, g, kind, full_lo, full_hi_fn):
+    """Keep a fallback design only with a 6 dB gain margin (reduce its gain otherwise)."""
+    sc = _scaled_stable(d, g, full_lo, full_hi_fn(wc))
+    if sc is None:
+        return None
+    return wc, sc[0], {"kind": kind, "kappa": sc[1]}
+
+
+def _fallback_note(fb: dict[str, Any], controller: str, pm: float, m: Margins, met: bool,
+                   limit: str) -> str:
+    parts = []
+    if fb.get("dropped"):
+        parts.append(f"no stable {controller} design with a derivative term exists on this "
+                     f"plant, so the derivative gain is 0 (a {fb['dropped']} design)")
+    if not met:
+        what = (f"a phase margin of {pm:g}° is not reachable by a "
+                f"{fb.get('dropped') or controller} controller")
+        if fb["kind"] == "over":
+            parts.append(f"{what} at crossovers below {limit}; the largest-gain design "
+                         f"there has a phase margin of {m.phase_margin:.1f}° (above the "
+                         f"target) and a gain margin of {m.gain_margin:.3g}")
+        else:
+            parts.append(f"{what}; best reachable: phase margin {m.phase_margin:.1f}°, gain "
+                         f"margin {m.gain_margin:.3g}")
+    if fb.get("kappa", 1.0) < 1.0:
+        parts.append(f"gain reduced by a factor {fb['kappa']:.3g} for a stable loop with a "
+                     "6 dB gain margin")
+    return "; ".join(parts)
 
 
 # ---------------------------------------------------------------------- classic rules
@@ -703,6 +883,12 @@ def ziegler_nichols(model: Any, *, controller: Literal["P", "PI", "PID"] = "PID"
     ``0.45 K_u``, ``T_i = P_u/1.2``; PID ``0.6 K_u``, ``T_i = P_u/2``, ``T_d = P_u/8``.
     ``"step"`` (reaction curve, from the FOPDT): P ``τ/(K L)``; PI ``0.9 τ/(K L)``,
     ``T_i = L/0.3``; PID ``1.2 τ/(K L)``, ``T_i = 2 L``, ``T_d = L/2``.
+
+    Warns
+    -----
+    UnstablePlantWarning
+        ``"ultimate"`` on a plant with right-half-plane poles (the rule assumes a stable
+        plant); the warning says whether the resulting closed loop is stable.
     """
     controller = check_choice(controller, "controller", ("P", "PI", "PID"))
     method = check_choice(method, "method", ("ultimate", "step"))
@@ -712,6 +898,17 @@ def ziegler_nichols(model: Any, *, controller: Literal["P", "PI", "PID"] = "PID"
         unit = p.time_unit
         kp, ti, td = {"P": (0.5 * ku, math.inf, 0.0), "PI": (0.45 * ku, pu / 1.2, 0.0),
                       "PID": (0.6 * ku, pu / 2, pu / 8)}[controller]
+        n_rhp = int(np.sum(p.poles.real > 0))
+        if n_rhp:
+            g = PIDGains(kp, 0.0 if math.isinf(ti) else kp / ti, kp * td, 0.0, unit)
+            cn, cd = _controller_poly(g)
+            ok = _Loop(np.polymul(cn, p.num), np.polymul(cd, p.den), p.delay
+                       ).closed_loop_stable()
+            warnings.warn(UnstablePlantWarning(
+                f"the plant has {n_rhp} right-half-plane pole(s); the Ziegler–Nichols rule "
+                f"assumes a stable plant; the resulting closed loop is "
+                f"{'stable' if ok else 'UNSTABLE'}; prefer tune_pid or a model-based design"),
+                stacklevel=2)
     else:
         f = _fopdt_args(model)
         if f.delay <= 0:
