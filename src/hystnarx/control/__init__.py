@@ -1,8 +1,17 @@
 """The linear control layer: transfer functions, PID, tuning, step metrics, closed loops."""
 
+from .excitation import ExcitationDesign, excitation_for_tf
 from .pid import PID, CompiledPID, PIDGains, controller_tf
 from .stepinfo import StepInfo, TrackingError, step_info, tracking_error
-from .tf import TFIdentificationResult, TransferFunction, identify_tf, validate_tf
+from .tf import (
+    ControlWarning,
+    TFIdentificationResult,
+    TransferFunction,
+    UnstableFitWarning,
+    UnstablePlantWarning,
+    identify_tf,
+    validate_tf,
+)
 from .tuning import (
     FOPDT,
     Margins,
@@ -20,6 +29,8 @@ __all__ = [
     "FOPDT",
     "PID",
     "CompiledPID",
+    "ControlWarning",
+    "ExcitationDesign",
     "Margins",
     "PIDGains",
     "StepInfo",
@@ -27,8 +38,11 @@ __all__ = [
     "TrackingError",
     "TransferFunction",
     "TuningInfo",
+    "UnstableFitWarning",
+    "UnstablePlantWarning",
     "amigo",
     "controller_tf",
+    "excitation_for_tf",
     "fopdt_approximation",
     "identify_tf",
     "margins",

@@ -584,8 +584,8 @@ class TFIdentificationResult:
         How the initial state was treated (``"zero"``, ``"steady"`` or ``"fit"``).
     initial_state_ : ndarray
         ``"zero"``/``"steady"``: the ``lfilter`` state ``zi`` of the discretised model at
-        ``k = 0``; ``"fit"``: the ``n`` fitted coefficients of the free response (see
-        ``_sim_samples``), in sample time.
+        ``k = 0``; ``"fit"``: the ``n + ⌈delay⌉`` fitted coefficients of the free response
+        (see ``_sim_samples``), in sample time.
     method : str
         ``"oe"`` (output error) or ``"arx"`` (equation error only).
     success : bool
@@ -625,8 +625,9 @@ def _sim_samples(num, den, delay, u, initial, zi_free=None):
 
     ``"zero"``/``"steady"``: ``state`` is the ``lfilter`` ``zi`` used. ``"fit"``: the
     forced response with the delay line holding ``u[0]`` before the record, plus a free
-    (homogeneous) response ``lfilter([1], a, e)`` whose first ``n`` samples ``e`` are the
-    ``n = deg den`` fitted coefficients ``zi_free``; ``state`` is then ``e[:n]``.
+    response ``lfilter([1], a, e)`` whose first samples ``e`` are the fitted coefficients
+    ``zi_free`` (``n + ⌈delay⌉`` of them from :func:`identify_tf`: the ``n = deg den``
+    states and the unknown inputs still in the delay line); ``state`` is then ``zi_free``.
     """
     b, a = _zoh(num, den, delay, 1.0)
     m = max(len(a), len(b)) - 1
@@ -641,29 +642,13 @@ def _sim_samples(num, den, delay, u, initial, zi_free=None):
         u_ext = np.concatenate([np.full(pre, u[0]), u])
         y = scipy.signal.lfilter(b, a, u_ext)[pre:]
         n = len(den) - 1
-        coef = np.zeros(n) if zi_free is None else np.asarray(zi_free[:n], float)
-        if n:
+        coef = np.zeros(n) if zi_free is None else np.asarray(zi_free, float)
+        if coef.size:
             e = np.zeros(u.size)
-            e[: min(n, u.size)] = coef[: u.size]
+            e[: min(coef.size, u.size)] = coef[: u.size]
             y = y + scipy.signal.lfilter([1.0], a, e)
         return y, coef
     return scipy.signal.lfilter(b, a, u, zi=zi)[0], zi
-
-
-def _free_response_lstsq(num, den, delay, u, y):
-    """The free-response coefficients of ``initial="fit"`` given num/den: linear least squares."""
-    n = len(den) - 1
-    forced, _ = _sim_samples(num, den, delay, u, "fit", np.zeros(n))
-    basis = []
-    for i in range(n):
-        e = np.zeros(n)
-        e[i] = 1.0
-        yi, _ = _sim_samples(num, den, delay, u, "fit", e)
-        basis.append(yi - forced)
-    if not basis:
-        return np.zeros(0)
-    z, *_ = np.linalg.lstsq(np.column_stack(basis), y - forced, rcond=None)
-    return z
 
 
 def _arx_start(u, y, n, nk):
@@ -762,8 +747,8 @@ def identify_tf(
     Hurwitz polynomial; the numerator and the free response enter linearly and are solved by
     least squares at every step (variable projection), so only ``n`` parameters (plus the
     delay) are iterated. The returned model is therefore always stable; when the best
-    stable fit sits on the stability boundary (a pole slower than the record), an
-    :class:`UnstableFitWarning` says so.
+    stable fit sits on the stability boundary (a time constant longer than a tenth of the
+    record), an :class:`UnstableFitWarning` says so.
 
     Warns
     -----
@@ -831,12 +816,14 @@ def identify_tf(
                      "they were moved inside it")
 
     den, dly, success, nfev = den0, d_s, True, 0
-    if method == "oe":
-        lo_d, hi_d = (max(d_s - 1.0, 0.0), min(d_s + 1.0, max(cap, 1.0))) if est_delay else (
-            d_s, d_s)
+    if method == "oe" and not est_delay:
         den, dly, success, nfev = _fit_output_error(u, y, m, _stable_params(den0), d_s,
-                                                    (lo_d, hi_d), initial, max_nfev,
-                                                    est_delay)
+                                                    (d_s, d_s), initial, max_nfev, False)
+    elif method == "oe":
+        d_s, den0 = _fractional_delay(u, y, m, d_s, den0, initial, cap)
+        lo_b, hi_b = max(d_s - 0.25, 0.0), min(d_s + 0.25, max(cap, 1.0))
+        den, dly, success, nfev = _fit_output_error(u, y, m, _stable_params(den0), d_s,
+                                                    (lo_b, hi_b), initial, max_nfev, True)
     coef, ys = _linear_part(u, y, den, m, dly, initial)
     num = coef[: m + 1]
     if not np.all(np.isfinite(ys)):
@@ -844,11 +831,12 @@ def identify_tf(
     z = coef[m + 1 :] if initial == "fit" else None
     _, zi = _sim_samples(num, den, dly, u, initial, z)
     poles = np.roots(den) if den.size > 1 else np.zeros(0)
-    if poles.size and (np.max(poles.real) > -1.0 / N or not np.all(poles.real < 0)):
+    if poles.size and (np.max(poles.real) > -10.0 / N or not np.all(poles.real < 0)):
         slow = float(np.max(poles.real))
         msg = (f"the best stable fit has a pole at {slow:.3g} rad/sample, on the stability "
-               f"boundary (time constant longer than the record of {N} samples): the data "
-               "look integrating or unstable, or the order is too low")
+               f"boundary (time constant {-1.0 / slow if slow < 0 else math.inf:.3g} "
+               f"samples, longer than a tenth of the record of {N}): the data look "
+               "integrating or unstable, or the order is too low")
         notes.append(msg)
         warnings.warn(UnstableFitWarning(msg), stacklevel=2)
     rel_std = _relative_std(u, y, ys, num, den, dly, initial, z, est_delay)
@@ -905,7 +893,7 @@ def _den_from(theta: np.ndarray) -> np.ndarray:
     return den
 
 
-def _design_matrix(den, m, delay, u, initial):
+def _design_matrix(den, m, delay, u, initial, max_free=None):
     """Columns whose combination is the simulated output: numerator then free response.
 
     The ZOH discretisation is linear in the numerator for a fixed denominator and delay,
@@ -922,26 +910,34 @@ def _design_matrix(den, m, delay, u, initial):
         yj, _ = _sim_samples(c, den, delay, u, initial if initial != "fit" else "fit",
                              np.zeros(n))
         cols.append(yj)
-    if initial == "fit" and n:
+    n_free = _n_free(n, delay) if max_free is None else min(_n_free(n, delay), max_free)
+    if initial == "fit" and n_free:
         _, a = _zoh(np.ones(1), den, delay, 1.0)
-        for i in range(n):
+        for i in range(n_free):
             e = np.zeros(N)
             e[i] = 1.0
             cols.append(scipy.signal.lfilter([1.0], a, e))
     return np.column_stack(cols)
 
 
-def _linear_part(u, y, den, m, delay, initial):
+def _n_free(n: int, delay: float) -> int:
+    """Free-response coefficients of ``initial="fit"``: the ``n`` states and the inputs
+    still in the delay line at the start (``⌈delay⌉`` samples, unknown before the record)."""
+    return n + math.ceil(delay - 1e-9)
+
+
+def _linear_part(u, y, den, m, delay, initial, max_free=None):
     """Least-squares numerator (and free response) for a given denominator and delay."""
     with np.errstate(over="ignore", invalid="ignore"):
-        Phi = _design_matrix(den, m, delay, u, initial)
+        Phi = _design_matrix(den, m, delay, u, initial, max_free)
     if not np.all(np.isfinite(Phi)):
         return np.zeros(Phi.shape[1]), np.full(y.size, np.nan)
     coef, *_ = np.linalg.lstsq(Phi, y, rcond=None)
     return coef, Phi @ coef
 
 
-def _fit_output_error(u, y, m, theta0, d0, d_bounds, initial, max_nfev, fit_delay):
+def _fit_output_error(u, y, m, theta0, d0, d_bounds, initial, max_nfev, fit_delay,
+                      max_free=None):
     """Output-error fit by variable projection over the stable denominator (and delay).
 
     The nonlinear parameters are the factor log-coefficients ``θ`` (always a stable
@@ -954,7 +950,7 @@ def _fit_output_error(u, y, m, theta0, d0, d_bounds, initial, max_nfev, fit_dela
     def resid(q):
         th = q[: theta0.size]
         L = float(q[theta0.size]) if fit_delay else d0
-        _, ys = _linear_part(u, y, _den_from(th), m, L, initial)
+        _, ys = _linear_part(u, y, _den_from(th), m, L, initial, max_free)
         r = ys - y
         if not np.all(np.isfinite(r)):
             return np.full(y.size, scale)
@@ -979,25 +975,62 @@ def _fit_output_error(u, y, m, theta0, d0, d_bounds, initial, max_nfev, fit_dela
 def _delay_profile(u, y, n, m, cap, initial):
     """Integer delay by the output-error cost (not the equation error) over ``0 … cap``.
 
-    For every integer delay the equation-error denominator is fitted and the simulated
-    output's residual computed with the least-squares numerator; the five best delays get
-    a short output-error refinement and the best is kept. Returns ``(delay, den0)``.
+    1. For every integer delay, the equation-error denominator and the least-squares
+       numerator; the three delays whose simulated output fits best are refitted by output
+       error (fixed delay) and the best denominator is kept.
+    2. With that denominator fixed, the output-error cost over all delays again (the
+       numerator by least squares): the equation-error ranking is biased by noise and
+       unmodelled dynamics, the output error is not; the best delay is refitted.
+
+    The profiles run on the first 4000 samples with at most ``n + 2`` free-response terms
+    (cheap, and close enough to rank delays). Returns ``(delay, den0)``.
     """
-    costs = []
-    for D in range(int(cap) + 1):
-        den0, _ = _arx_start(u, y, n, D + 1)
-        _, ys = _linear_part(u, y, den0, m, float(D), initial)
-        c = float(np.sum((y - ys) ** 2)) if np.all(np.isfinite(ys)) else np.inf
-        costs.append((c, D, den0))
-    costs.sort(key=lambda t: t[0])
+    k = min(u.size, 4000)
+    up, yp = u[:k], y[:k]
+    mf = n + 2
+    delays = range(int(min(cap, k / 10)) + 1)
+
+    def cost(den, D):
+        _, ys = _linear_part(up, yp, den, m, float(D), initial, mf)
+        return float(np.sum((yp - ys) ** 2)) if np.all(np.isfinite(ys)) else np.inf
+
+    def refit(den, D):
+        d, _, _, _ = _fit_output_error(up, yp, m, _stable_params(den), float(D), (D, D),
+                                       initial, 40, False, mf)
+        return cost(d, D), float(D), d
+
+    first = sorted((cost(den0, D), D, den0) for D in delays
+                   for den0 in [_arx_start(up, yp, n, D + 1)[0]])
+    best = min((refit(den0, D) for _, D, den0 in first[:3]), key=lambda t: t[0])
+    prof = sorted((cost(best[2], D), D) for D in delays)
+    for _, D in prof[:2]:
+        cand = refit(best[2], D)
+        if cand[0] < best[0]:
+            best = cand
+    return best[1], best[2]
+
+
+def _fractional_delay(u, y, m, d_int, den0, initial, cap):
+    """Quarter-sample delay grid from ``d − 1`` to ``d + 2`` (output error, warm starts).
+
+    The output-error cost is strongly multimodal in the delay (a numerator zero can mimic
+    part of it), so every grid delay is fitted from the previous best denominator and from
+    the integer profile's; on the first 4000 samples. Returns ``(delay, den)``.
+    """
+    k = min(u.size, 4000)
+    up, yp = u[:k], y[:k]
+    n = den0.size - 1
+    mf = n + 2
     best = None
-    for _, D, den0 in costs[:5]:
-        den, _, _, _ = _fit_output_error(u, y, m, _stable_params(den0), float(D), (D, D),
-                                         initial, 30, False)
-        _, ys = _linear_part(u, y, den, m, float(D), initial)
-        c = float(np.sum((y - ys) ** 2))
-        if best is None or c < best[0]:
-            best = (c, float(D), den)
+    grid = np.arange(max(d_int - 1.0, 0.0), min(d_int + 2.0, max(cap, 1.0)) + 1e-9, 0.25)
+    for L in grid:
+        for start in ([den0] if best is None else [den0, best[2]]):
+            d, _, _, _ = _fit_output_error(up, yp, m, _stable_params(start), float(L),
+                                           (L, L), initial, 30, False, mf)
+            _, ys = _linear_part(up, yp, d, m, float(L), initial, mf)
+            c = float(np.sum((yp - ys) ** 2)) if np.all(np.isfinite(ys)) else np.inf
+            if best is None or c < best[0]:
+                best = (c, float(L), d)
     return best[1], best[2]
 
 
