@@ -1011,26 +1011,34 @@ def _delay_profile(u, y, n, m, cap, initial):
 
 
 def _fractional_delay(u, y, m, d_int, den0, initial, cap):
-    """Quarter-sample delay grid from ``d − 1`` to ``d + 2`` (output error, warm starts).
+    """Quarter-sample delay grid from ``d − 2`` to ``d + 2`` (output error, warm starts).
 
     The output-error cost is strongly multimodal in the delay (a numerator zero can mimic
-    part of it), so every grid delay is fitted from the previous best denominator and from
-    the integer profile's; on the first 4000 samples. Returns ``(delay, den)``.
+    part of it), so every grid delay is fitted from the integer profile's denominator, the
+    previous grid point's (continuation) and the best so far; on the first 4000 samples.
+    Returns ``(delay, den)``.
     """
     k = min(u.size, 4000)
     up, yp = u[:k], y[:k]
     n = den0.size - 1
     mf = n + 2
     best = None
-    grid = np.arange(max(d_int - 1.0, 0.0), min(d_int + 2.0, max(cap, 1.0)) + 1e-9, 0.25)
+    grid = np.arange(max(d_int - 2.0, 0.0), min(d_int + 2.0, max(cap, 1.0)) + 1e-9, 0.25)
+    prev = None
     for L in grid:
-        for start in ([den0] if best is None else [den0, best[2]]):
+        starts = [den0] + [x for x in (prev, None if best is None else best[2])
+                           if x is not None]
+        here = None
+        for start in starts:
             d, _, _, _ = _fit_output_error(up, yp, m, _stable_params(start), float(L),
-                                           (L, L), initial, 30, False, mf)
+                                           (L, L), initial, 20, False, mf)
             _, ys = _linear_part(up, yp, d, m, float(L), initial, mf)
             c = float(np.sum((yp - ys) ** 2)) if np.all(np.isfinite(ys)) else np.inf
-            if best is None or c < best[0]:
-                best = (c, float(L), d)
+            if here is None or c < here[0]:
+                here = (c, float(L), d)
+        prev = here[2]
+        if best is None or here[0] < best[0]:
+            best = here
     return best[1], best[2]
 
 
