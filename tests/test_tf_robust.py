@@ -65,7 +65,7 @@ def test_fopdt_recovers_a_known_delay_on_noisy_data(delay):
     G = TransferFunction([1.5], [4.0, 1.0], delay=float(delay), time_unit="samples")
     u = prbs(3000, 6, 10 + int(2 * delay))
     y = noisy(G.simulate(u), 0.01, 20 + int(2 * delay))
-    res = identify_tf(u, y, fs=800.0, order="fopdt", time_unit="samples")
+    res = identify_tf(u, y, fs=800.0, order="fopdt", time_unit="samples", max_delay=30)
     assert abs(res.tf.delay - delay) <= 0.5
     assert res.tf.is_stable
 

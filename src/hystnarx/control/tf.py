@@ -17,8 +17,11 @@ output at ``t_k``; for a strictly proper system at rest ``y_0 = 0`` and ``y_{k+1
 (modified z-transform), and the recursion runs in :func:`scipy.signal.lfilter` (compiled).
 
 :func:`identify_tf` fits H(s) by an equation-error (ARX) start refined by an output-error fit
-(:func:`scipy.optimize.least_squares` on the simulated ZOH output), always in sample time
-internally (coefficients of order one) and converted to seconds at the end if asked.
+(:func:`scipy.optimize.least_squares` on the simulated ZOH output) over stable denominators
+only, with the numerator solved by least squares at every step (variable projection), always
+in sample time internally (coefficients of order one) and converted to seconds at the end if
+asked. It returns a stable model or says why not (:class:`UnstableFitWarning`), the relative
+standard error of each coefficient and the poorly determined ones.
 The quality figure is the paper's normalized RMSE (eq. 8) of the simulated output.
 """
 
