@@ -481,7 +481,8 @@ def tune_pid(
             w_max = _WC_H_MAX * p.fs
     if w_max is not None:
         w_max = check_scalar(w_max, "w_max", positive=True)
-        hi = min(hi, w_max)
+        hi = w_max  # the admissible crossovers, even beyond the plant's own frequency range
+        lo = min(lo, 1e-3 * hi)
     psi_lo, psi_hi = d.psi_range()
     notes: list[str] = []
     if controller in ("P", "PI", "PD") and design_focus != "balanced":
