@@ -12,9 +12,10 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
+from hystnarx.model import paper_model
+
 from hystnarx._fileio import atomic_write_bytes
 from hystnarx.analysis import bounding_structure, hysteresis_check, stability_interval
-from hystnarx.model import paper_model
 
 X_RANGE = (-2.0, 2.0)  # normalised input range
 OUT = Path(__file__).resolve().parent / "figures" / "bounding_structure_eq13.png"

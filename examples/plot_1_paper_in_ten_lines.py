@@ -14,8 +14,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import hystnarx as hx
-from hystnarx.control import PID, identify_tf, tune_pid
 from hystnarx.closedloop import closed_loop
+from hystnarx.control import PID, identify_tf, tune_pid
 from hystnarx.signals import filtered_noise, staircase
 
 fs = 800.0

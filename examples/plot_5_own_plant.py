@@ -22,8 +22,8 @@ import numpy as np
 from numba import njit
 
 import hystnarx as hx
-from hystnarx.control import PID
 from hystnarx.closedloop import LoopController, closed_loop
+from hystnarx.control import PID
 from hystnarx.plants import CompiledPlant, Plant
 from hystnarx.signals import filtered_noise, staircase
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hystnarx.model import paper_model
 
 from hystnarx.errors import InputError
-from hystnarx.model import paper_model
 from hystnarx.paper_structure import (
     PAPER_CLUSTERS,
     fit_paper_structure,

@@ -28,9 +28,9 @@ from .errors import InputError
 from .narx.identification import identify
 from .narx.metrics import nrmse
 from .narx.model import PolynomialNARX, paper_model
+from .narx.refine import refine_free_run
 from .plants.circuit import CircuitParameters, HystereticCircuit
 from .plants.daq import DAQ
-from .narx.refine import refine_free_run
 from .signals import filtered_noise
 
 __all__ = [
