@@ -34,10 +34,12 @@ __all__ = [
     "DPI",
     "FIGSIZE",
     "bounding_structure_overlay",
+    "loop_figure",
     "new_figure",
     "render_png",
     "render_svg",
     "save_figure",
+    "simulation_figure",
     "step_responses",
     "time_series",
     "tracking",
@@ -432,3 +434,55 @@ def save_figure(
     atomic_write_bytes(png_path, png, name="path_without_ext")
     atomic_write_bytes(svg_path, svg, name="path_without_ext")
     return png_path, svg_path
+
+
+def simulation_figure(
+    t: ArrayLike,
+    x: ArrayLike,
+    y_sim: ArrayLike,
+    y_meas: ArrayLike | None = None,
+    *,
+    time_unit: str = "s",
+    input_name: str = "x1",
+    output_name: str | None = None,
+) -> Figure:
+    """Free-run output against time and against the input (``hystnarx simulate --plot``).
+
+    Parameters
+    ----------
+    t : array_like
+        Time axis in ``time_unit`` (s or samples).
+    x : array_like
+        The input named ``input_name``.
+    y_sim, y_meas : array_like
+        Simulated and (optionally) measured output.
+    """
+    fig = Figure(figsize=(9.0, 4.0), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2, width_ratios=(2, 1))
+    if y_meas is not None:
+        ax1.plot(t, y_meas, color="black", lw=1.0, label=f"measured ({output_name})")
+        ax2.plot(x, y_meas, color="black", lw=0.8, label="measured")
+    ax1.plot(t, y_sim, color="tab:red", lw=1.0, ls="--", label="free run")
+    ax2.plot(x, y_sim, color="tab:red", lw=0.8, ls="--", label="free run")
+    ax1.set_xlabel(f"time ({time_unit})")
+    ax1.set_ylabel("output y")
+    ax2.set_xlabel(f"input {input_name}")
+    ax2.set_ylabel("output y")
+    for ax in (ax1, ax2):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    return fig
+
+
+def loop_figure(t: ArrayLike, reference: ArrayLike, y: ArrayLike, u: ArrayLike) -> Figure:
+    """Reference and output above, plant input below (``hystnarx loop --plot``); ``t`` in s."""
+    fig = Figure(figsize=(8.0, 5.0), layout="constrained")
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    ax1.plot(t, reference, color="black", lw=1.0, ls="--", label="reference")
+    ax1.plot(t, y, color="tab:red", lw=1.0, label="output y")
+    ax2.plot(t, u, color="tab:blue", lw=1.0, label="plant input u")
+    ax2.set_xlabel("time (s)")
+    for ax in (ax1, ax2):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    return fig

@@ -1,0 +1,139 @@
+"""The ``hystnarx`` command line: the paper's pipeline on users' own measurements.
+
+Every step of the paper has a subcommand: identify a polynomial NARX model (eq. 3–7, 13),
+simulate it in free run and score it (eq. 8), analyse its steady state and bounding
+structure (Def. 5–6, Lemma 7, eq. 14–15), print and apply the inverse compensation law
+(eq. 9, 16), identify a transfer function of the compensated system (eq. 17) and tune a PID
+on it (Table 2). ``hystnarx COMMAND --help`` shows each command's options with an example;
+``docs/cli.md`` has them all.
+
+Conventions
+-----------
+* Data files are CSV / TXT / TSV, NPZ or MAT (v5 and v7.3), read by :mod:`hystnarx.data`;
+  columns are named or given by 0-based index; the sample rate comes from ``--fs``, a
+  ``--time-column`` (seconds) or the file itself.
+* ``--json`` prints one JSON object on stdout instead of the human-readable report;
+  ``-q/--quiet`` silences the progress lines on stderr.
+* Output files are written atomically (temporary file + rename): a failure never leaves a
+  partial file behind.
+* Exit status: 0 success; 2 for any error the user can fix (bad input, unreadable or
+  malformed file, a model that diverges, …) with one line ``hystnarx: error: <message>`` on
+  stderr and no traceback; argparse usage errors also exit 2; 1 for an unexpected failure
+  (a bug), with a hint to rerun with ``--debug``, which shows the traceback.
+
+This is the only module of the package that prints or exits. Heavy modules (numpy, numba,
+matplotlib, …) are imported inside the commands, so ``--help`` is fast.
+
+One module per command group (``models``, ``analyze``, ``inverse``, ``control``, ``loop``);
+``_base`` holds the registry and helpers they share. Adding a command is one
+``_configure_x(parser)`` function and one ``_run_x(args, ui)`` function decorated with
+``_base._command`` in its group's module; ``_run_x`` returns the JSON-ready result dict and
+prints its human report through ``ui.say``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+import warnings
+from collections.abc import Sequence
+
+from .. import __version__
+from ..errors import HystnarxError
+from ._base import (
+    _COMMANDS,
+    _UI,
+    PROG,
+    CLIError,
+    _describe,
+    _jsonable,
+)
+
+__all__ = ["CLIError", "build_parser", "main"]
+
+#: The command modules, imported in this order: it is the order of ``hystnarx --help``.
+COMMAND_GROUPS = ("models", "analyze", "inverse", "control", "loop")
+for _group in COMMAND_GROUPS:
+    importlib.import_module(f".{_group}", __name__)
+
+
+# ============================================================================ the parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``hystnarx`` command (one subparser per command)."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--json", action="store_true",
+                        help="print one JSON object on stdout instead of the report")
+    common.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
+    common.add_argument("--debug", action="store_true",
+                        help="show the traceback of an unexpected error")
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Identification, bounding-structure analysis, inverse compensation and "
+                    "PID tuning of hysteretic systems with polynomial NARX models.",
+        epilog=f"Run '{PROG} COMMAND --help' for a command's options and an example.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        allow_abbrev=False,
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for cmd in _COMMANDS.values():
+        p = sub.add_parser(
+            cmd.name, help=cmd.help, description=cmd.help[0].upper() + cmd.help[1:] + ".",
+            epilog="example:\n  " + cmd.example, parents=[common],
+            formatter_class=argparse.RawDescriptionHelpFormatter, allow_abbrev=False,
+        )
+        cmd.configure(p)
+        p.set_defaults(run=cmd.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status (0 ok, 2 user error, 1 unexpected).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments without the program name (default ``sys.argv[1:]``).
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, usage errors (status 2)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+    if args.command is None:
+        parser.print_usage(sys.stderr)
+        print(f"{PROG}: error: a command is required (see '{PROG} --help')", file=sys.stderr)
+        return 2
+    ui = _UI(json_mode=args.json, quiet=args.quiet, stdout=sys.stdout, stderr=sys.stderr)
+
+    def show_warning(message, category, filename, lineno, file=None, line=None):
+        ui.warn(f"{message}")
+
+    try:
+        with warnings.catch_warnings():
+            warnings.showwarning = show_warning
+            result = args.run(args, ui)
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    except (HystnarxError, OSError) as exc:
+        if debug:
+            raise
+        print(f"{PROG}: error: {_describe(exc)}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        if debug:
+            raise
+        print(f"{PROG}: error: unexpected {type(exc).__name__}: {_describe(exc)} "
+              "(run with --debug for the traceback)", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(_jsonable(result), allow_nan=False), file=sys.stdout)
+    sys.stdout.flush()
+    return 0

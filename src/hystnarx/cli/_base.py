@@ -1,0 +1,210 @@
+"""Plumbing shared by the command modules: the command registry, output and file helpers."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+from ..errors import HystnarxError, InputError
+
+__all__ = ["PROG", "CLIError"]
+
+PROG = "hystnarx"
+
+
+class CLIError(HystnarxError):
+    """A failure the command line reports in one line (exit status 2)."""
+
+
+# ============================================================================ plumbing
+
+
+class _UI:
+    """Where a command writes: its report (stdout, unless ``--json``) and progress (stderr)."""
+
+    def __init__(self, *, json_mode: bool, quiet: bool, stdout: IO[str], stderr: IO[str]):
+        self.json_mode = json_mode
+        self.quiet = quiet
+        self.stdout = stdout
+        self.stderr = stderr
+
+    def say(self, text: str = "") -> None:
+        """Print part of the human-readable report (nothing in ``--json`` mode)."""
+        if not self.json_mode:
+            print(text, file=self.stdout)
+
+    def status(self, text: str) -> None:
+        """One progress line on stderr (silenced by ``--quiet``)."""
+        if not self.quiet:
+            print(f"{PROG}: {text}", file=self.stderr, flush=True)
+
+    def warn(self, text: str) -> None:
+        """A warning on stderr (shown even with ``--quiet``)."""
+        print(f"{PROG}: warning: {_one_line(text)}", file=self.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class _Command:
+    name: str
+    help: str
+    example: str
+    configure: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace, _UI], dict[str, Any]]
+
+
+_COMMANDS: dict[str, _Command] = {}
+
+
+def _command(
+    name: str,
+    *,
+    help: str,
+    example: str,
+    configure: Callable[[argparse.ArgumentParser], None],
+) -> Callable[[Callable[[argparse.Namespace, _UI], dict[str, Any]]], Any]:
+    """Register ``run`` as the subcommand ``name`` (``configure`` adds its arguments)."""
+
+    def register(run: Callable[[argparse.Namespace, _UI], dict[str, Any]]) -> Any:
+        _COMMANDS[name] = _Command(name, help, example, configure, run)
+        return run
+
+    return register
+
+
+def _one_line(message: object) -> str:
+    return " ".join(str(message).split())
+
+
+def _describe(exc: BaseException) -> str:
+    """One-line description of an expected failure."""
+    if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}"
+    text = _one_line(exc)
+    return text or type(exc).__name__
+
+
+def _jsonable(obj: Any) -> Any:
+    """Plain JSON types: NaN and ±inf become None, numpy scalars and arrays plain values."""
+    if obj is None or isinstance(obj, (bool, str)):
+        return obj
+    if isinstance(obj, int):
+        return int(obj)
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, complex):
+        return [_jsonable(obj.real), _jsonable(obj.imag)]
+    tolist = getattr(obj, "tolist", None)  # numpy scalars and arrays
+    if callable(tolist):
+        return _jsonable(tolist())
+    return str(obj)
+
+
+def _check_out(path: str | None, option: str) -> Path | None:
+    """Check an output path before any work is done (its folder must exist)."""
+    if path is None:
+        return None
+    from .._fileio import check_output_path
+
+    return check_output_path(path, option)
+
+
+def _check_plot(path: str | None) -> Path | None:
+    p = _check_out(path, "--plot")
+    if p is None:
+        return None
+    from matplotlib.figure import Figure
+
+    fmt = p.suffix.lstrip(".").lower()
+    supported = Figure().canvas.get_supported_filetypes()
+    if fmt not in supported:
+        raise InputError(
+            "--plot", f"unknown figure format {p.suffix or '(no extension)'!r}; use one of "
+            f"{', '.join('.' + k for k in sorted(supported))}"
+        )
+    return p
+
+
+def _save_figure(fig: Any, path: Path) -> None:
+    import io
+
+    from .._fileio import atomic_write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format=path.suffix.lstrip(".").lower(), dpi=150)
+    atomic_write_bytes(path, buf.getvalue(), name="--plot")
+
+
+def _write_json(path: Path, data: dict[str, Any], option: str = "-o") -> None:
+    from .._fileio import atomic_write_text
+
+    atomic_write_text(path, json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n",
+                      name=option)
+
+
+def _split_list(text: str, option: str, sep: str = ",") -> list[str]:
+    items = [s.strip() for s in text.split(sep)]
+    if not text.strip() or any(not s for s in items):
+        raise InputError(option, f"must be a {sep!r}-separated list without empty items, "
+                                 f"got {text!r}")
+    return items
+
+
+def _fmt(value: float | None, spec: str = ".4g") -> str:
+    return "n/a" if value is None or not math.isfinite(value) else format(value, spec)
+
+
+# ----------------------------------------------------------------------- data helpers
+
+
+def _add_sampling(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--fs", type=float, metavar="HZ",
+                   help="sample rate in Hz (else from --time-column or the file)")
+    p.add_argument("--time-column", metavar="COL",
+                   help="column (name or 0-based index) with the sample instants in seconds")
+
+
+def _load(path: str, keys: Sequence[str], args: argparse.Namespace) -> Any:
+    """Read the named columns of a data file, checked for NaN / non-finite values."""
+    from ..data import load_record
+
+    record = load_record(path, fs=args.fs, time_column=args.time_column, columns=list(keys))
+    record.check_finite()
+    return record
+
+
+def _stack(record: Any, names: Sequence[str]) -> Any:
+    import numpy as np
+
+    return np.column_stack([record.columns[n] for n in names])
+
+
+def _load_model(path: str) -> Any:
+    from ..narx.model import PolynomialNARX
+
+    return PolynomialNARX.load(path)
+
+
+def _model_inputs(model: Any, given: str | None) -> list[str]:
+    """The input columns for a model: ``--input`` or those recorded at identification."""
+    if given is not None:
+        cols = _split_list(given, "--input")
+    else:
+        cols = model.metadata.get("inputs")
+        if not (isinstance(cols, list) and cols and all(isinstance(c, str) for c in cols)):
+            raise InputError("--input", "is required (the model file does not record its input "
+                                        "columns)")
+    if len(cols) != model.n_inputs:
+        raise InputError("--input", f"names {len(cols)} column(s) but the model has "
+                                    f"{model.n_inputs} input(s)")
+    return cols
