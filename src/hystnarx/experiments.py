@@ -31,7 +31,7 @@ from ._progress import Progress
 from ._validation import check_choice, check_scalar
 from .analysis import bounding_structure, hysteresis_check, stability_interval
 from .closedloop import LoopResult, closed_loop
-from .control import PID, identify_tf, simc, tune_pid, validate_tf
+from .control import PID, PIDGains, identify_tf, simc, tune_pid, validate_tf
 from .control.tf import TransferFunction
 from .errors import ConvergenceError, HystnarxError, InputError
 from .inverse import InverseCompensator, derive_inverse
@@ -260,10 +260,7 @@ def _interval_dict(model: PolynomialNARX) -> dict[str, list[float]] | None:
     names = {1: "loading", -1: "unloading"}
     out = {}
     for regime, iv in res.items():
-        pieces = getattr(iv, "intervals", None)
-        if pieces is None:
-            pieces = [(iv.low, iv.high)]
-        out[names[regime]] = [[_finite_or_none(a), _finite_or_none(b)] for a, b in pieces]
+        out[names[regime]] = [[_finite_or_none(a), _finite_or_none(b)] for a, b in iv.intervals]
     return out
 
 
@@ -316,8 +313,8 @@ def _step_metrics(res: LoopResult, starts: list[int], hold: int) -> dict[str, fl
     }
 
 
-def _pid(gains: Any, cfg: ReproduceConfig) -> PID:
-    tf = getattr(gains, "tf", 0.0) or 0.0
+def _pid(gains: PIDGains, cfg: ReproduceConfig) -> PID:
+    tf = gains.tf
     if gains.kd > 0 and tf <= 0:
         tf = gains.kd / max(gains.kp, 1e-12) / 10.0
     return PID(
@@ -397,8 +394,8 @@ def _output_gap(cfg: ReproduceConfig) -> list[float] | None:
     circuit = HystereticCircuit(preset=cfg.preset, fs=cfg.fs)
     dc = dc_characteristic(circuit.params)
     gain = circuit.params.output_dc_gain
-    folds = getattr(dc, "fold_v", None)
-    if folds is None or len(folds) < 2:
+    folds = dc.fold_v
+    if len(folds) < 2:
         return None
     return [float(min(folds) * gain), float(max(folds) * gain)]
 
@@ -549,13 +546,8 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
 def metrics_of(res: dict[str, Any]) -> dict[str, Any]:
     """The JSON-ready numbers of a :func:`run` result (see :data:`METRIC_KEYS`)."""
 
-    def gains_dict(g: Any) -> dict[str, float]:
-        return {
-            "kp": float(g.kp),
-            "ki": float(g.ki),
-            "kd": float(g.kd),
-            "tf": float(getattr(g, "tf", 0.0) or 0.0),
-        }
+    def gains_dict(g: PIDGains) -> dict[str, float]:
+        return {"kp": float(g.kp), "ki": float(g.ki), "kd": float(g.kd), "tf": float(g.tf)}
 
     info = res["tuning_info"]
     lemma = res["lemma7"]
