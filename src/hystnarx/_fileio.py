@@ -8,7 +8,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import IO
 
@@ -86,3 +86,61 @@ def read_json(path: str | os.PathLike) -> object:
         raise ModelFileError(
             f"{p}: not valid JSON (truncated or corrupt?) at line {exc.lineno}"
         ) from None
+
+
+def write_versioned_json(
+    path: str | os.PathLike,
+    *,
+    file_format: str,
+    schema_version: int,
+    key: str,
+    payload: object,
+    extra: Mapping[str, object] | None = None,
+) -> None:
+    """Write ``{format, schema_version, hystnarx_version, key: payload, **extra}`` atomically.
+
+    ``extra`` holds further JSON fields stored beside the payload; it may not reuse the
+    format's own keys (``InputError`` naming ``extra``).
+    """
+    import json
+
+    from . import __version__
+
+    data: dict[str, object] = {
+        "format": file_format,
+        "schema_version": schema_version,
+        "hystnarx_version": __version__,
+        key: payload,
+    }
+    clash = set(data) & set(extra or {})
+    if clash:
+        raise InputError("extra", f"must not set {', '.join(sorted(clash))}")
+    data.update(extra or {})
+    atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n", name="path")
+
+
+def versioned_payload(
+    data: object,
+    source: str,
+    *,
+    file_format: str,
+    schema_version: int,
+    key: str,
+    what: str,
+    bare_ok: bool = False,
+) -> object:
+    """The payload of a file written by :func:`write_versioned_json`, its header checked.
+
+    ``bare_ok``: a file without the header (the payload alone) is returned as it is.
+    Raises ``ModelFileError`` for another format or an unsupported schema version.
+    """
+    if isinstance(data, dict) and data.get("format") == file_format:
+        if data.get("schema_version") != schema_version:
+            raise ModelFileError(
+                f"{source}: schema version {data.get('schema_version')!r} is not supported "
+                f"(this hystnarx reads version {schema_version})"
+            )
+        return data.get(key)
+    if bare_ok:
+        return data
+    raise ModelFileError(f"{source}: not a {what} file (format {file_format!r})")

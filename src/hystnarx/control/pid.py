@@ -34,7 +34,6 @@ compiled runs agree bit for bit.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Mapping
@@ -44,8 +43,7 @@ from typing import Any, Literal
 import numpy as np
 from numba import njit
 
-from .. import __version__
-from .._fileio import atomic_write_text, read_json
+from .._fileio import read_json, versioned_payload, write_versioned_json
 from .._validation import check_choice, check_scalar
 from ..compiled import CompiledStep
 from ..errors import InputError, ModelFileError
@@ -112,17 +110,14 @@ class PIDGains:
     def save(self, path: str | os.PathLike, *, extra: Mapping[str, Any] | None = None) -> None:
         """Write the gains as versioned JSON (atomically); ``extra``: further JSON fields
         stored beside them (the rule, the margins reached, …)."""
-        data: dict[str, Any] = {
-            "format": GAINS_FORMAT,
-            "schema_version": GAINS_SCHEMA_VERSION,
-            "hystnarx_version": __version__,
-            "gains": self.to_dict(),
-        }
-        clash = set(data) & set(extra or {})
-        if clash:
-            raise InputError("extra", f"must not set {', '.join(sorted(clash))}")
-        data.update(extra or {})
-        atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n", name="path")
+        write_versioned_json(
+            path,
+            file_format=GAINS_FORMAT,
+            schema_version=GAINS_SCHEMA_VERSION,
+            key="gains",
+            payload=self.to_dict(),
+            extra=extra,
+        )
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> PIDGains:
@@ -135,15 +130,14 @@ class PIDGains:
             invalid gains.
         """
         p = os.fspath(path)
-        data = read_json(p)
-        if not isinstance(data, dict) or data.get("format") != GAINS_FORMAT:
-            raise ModelFileError(f"{p}: not a gains file (format {GAINS_FORMAT!r})")
-        if data.get("schema_version") != GAINS_SCHEMA_VERSION:
-            raise ModelFileError(
-                f"{p}: schema version {data.get('schema_version')!r} is not supported "
-                f"(this hystnarx reads version {GAINS_SCHEMA_VERSION})"
-            )
-        g = data.get("gains")
+        g = versioned_payload(
+            read_json(p),
+            p,
+            file_format=GAINS_FORMAT,
+            schema_version=GAINS_SCHEMA_VERSION,
+            key="gains",
+            what="gains",
+        )
         if not isinstance(g, dict) or not {"kp", "ki", "time_unit"} <= set(g):
             raise ModelFileError(f"{p}: 'gains' needs at least kp, ki and time_unit")
         unknown = set(g) - {"kp", "ki", "kd", "tf", "time_unit"}

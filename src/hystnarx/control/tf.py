@@ -24,7 +24,6 @@ The quality figure is the paper's normalized RMSE (eq. 8) of the simulated outpu
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import warnings
@@ -38,8 +37,7 @@ import scipy.optimize
 import scipy.signal
 from numpy.typing import ArrayLike
 
-from .. import __version__
-from .._fileio import atomic_write_text, read_json
+from .._fileio import read_json, versioned_payload, write_versioned_json
 from .._validation import as_signal, check_choice, check_same_length, check_scalar
 from ..errors import ConvergenceError, HystnarxError, InputError, ModelFileError
 from ..narx.metrics import nrmse  # eq. 8, one definition for models and TFs
@@ -428,17 +426,14 @@ class TransferFunction:
             Further JSON fields stored beside the function (its fit, its data source, …);
             they must not use the keys of the format itself.
         """
-        data: dict[str, Any] = {
-            "format": TF_FORMAT,
-            "schema_version": TF_SCHEMA_VERSION,
-            "hystnarx_version": __version__,
-            "transfer_function": self.to_dict(),
-        }
-        clash = set(data) & set(extra or {})
-        if clash:
-            raise InputError("extra", f"must not set {', '.join(sorted(clash))}")
-        data.update(extra or {})
-        atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n", name="path")
+        write_versioned_json(
+            path,
+            file_format=TF_FORMAT,
+            schema_version=TF_SCHEMA_VERSION,
+            key="transfer_function",
+            payload=self.to_dict(),
+            extra=extra,
+        )
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> TransferFunction:
@@ -450,14 +445,15 @@ class TransferFunction:
             Missing or malformed file, another format or an unsupported schema version.
         """
         p = os.fspath(path)
-        data = read_json(p)
-        if isinstance(data, dict) and data.get("format") == TF_FORMAT:
-            if data.get("schema_version") != TF_SCHEMA_VERSION:
-                raise ModelFileError(
-                    f"{p}: schema version {data.get('schema_version')!r} is not supported "
-                    f"(this hystnarx reads version {TF_SCHEMA_VERSION})"
-                )
-            data = data.get("transfer_function")
+        data = versioned_payload(
+            read_json(p),
+            p,
+            file_format=TF_FORMAT,
+            schema_version=TF_SCHEMA_VERSION,
+            key="transfer_function",
+            what="transfer-function",
+            bare_ok=True,
+        )
         if not (
             isinstance(data, dict)
             and data.get("type", "TransferFunction") == "TransferFunction"
