@@ -21,7 +21,8 @@ LAYER = {
     "paper_structure": 5, "baselines": 5,
     "control": 1, "closedloop": 6,
     "plotting": 7, "report": 7, "experiments": 7,
-    "cli": 8, "__main__": 8,
+    "cli": 8, "cli._base": 8, "cli.models": 8, "cli.analyze": 8, "cli.inverse": 8,
+    "cli.control": 8, "cli.loop": 8, "__main__": 8,
 }
 
 
