@@ -8,14 +8,14 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "src" / "hystnarx"
 
 LAYER = {
-    "errors": 0, "_validation": 0, "_fileio": 0, "_progress": 0,
+    "errors": 0, "_validation": 0, "_fileio": 0, "_progress": 0, "execution": 0,
     "signals": 1, "control.tf": 1, "control.pid": 1, "control.tuning": 1,
     "control.stepinfo": 1,
     "plants": 2, "plants.base": 2, "plants.circuit": 2, "plants.daq": 2, "plants.boucwen": 2,
     "plants.spice": 2,
     "data": 3, "datasets": 3,
     "terms": 4, "_kernels": 4, "model": 4, "identification": 4, "metrics": 4, "interop": 4,
-    "refine": 4,
+    "refine": 4, "search": 4,
     "analysis": 5, "inverse": 5,
     "control": 6, "control.loop": 6,
     "plotting": 7, "report": 7, "experiments": 7,
