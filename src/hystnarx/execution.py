@@ -201,9 +201,20 @@ class _Counter:
 # ----------------------------------------------------------------- backends
 
 
-def _mp_context():
+def _mp_context(func: TaskFunc):
+    """forkserver (workers forked from a clean server that imported func's module), else spawn.
+
+    Preloading the task's module in the server means each worker starts with numpy, numba
+    and the compiled kernels already imported, instead of importing them again.
+    """
     methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if "forkserver" not in methods:
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    module = getattr(func, "__module__", None)
+    if module and module != "__main__":
+        ctx.set_forkserver_preload([module])
+    return ctx
 
 
 def _run_serial(func, shared, tasks, counter) -> dict[int, TaskResult]:
@@ -217,7 +228,7 @@ def _run_serial(func, shared, tasks, counter) -> dict[int, TaskResult]:
 def _pool_round(func, shared, tasks, n_workers, out, counter) -> bool:
     """Run ``tasks`` on one process pool; return True if the pool broke (a worker died)."""
     with ProcessPoolExecutor(
-        max_workers=n_workers, mp_context=_mp_context(), initializer=_init_worker,
+        max_workers=n_workers, mp_context=_mp_context(func), initializer=_init_worker,
         initargs=(shared,),
     ) as pool:
         futures = {pool.submit(_execute_in_worker, func, *t): t for t in tasks}

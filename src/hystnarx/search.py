@@ -163,8 +163,9 @@ def estimate_input_delay(
     Returns
     -------
     int
-        The estimated delay d ≥ 0 (samples); 0 when no lag stands out of the noise band
-        (no evidence of a dead time: every lag is kept).
+        The estimated delay d ≥ 0 (samples). When no lag stands out of the noise band
+        (e.g. a very smooth, band-limited input), 1: the one-sample delay of a sampled
+        plant without direct feedthrough (the paper's models read ``x1[k-1]``).
     """
     max_delay = int(check_scalar(max_delay, "max_delay", integer=True, nonnegative=True))
     ar_order = int(check_scalar(ar_order, "ar_order", integer=True, low=1))
@@ -193,8 +194,8 @@ def estimate_input_delay(
             count += nv
         r = np.abs(num) / max(math.sqrt(ee * yy), np.finfo(float).tiny)
         noise_band = 3.3 / math.sqrt(count)
-        if float(r.max()) < noise_band:  # no evidence of any lag: assume no delay
-            delays.append(0)
+        if float(r.max()) < noise_band:  # no evidence: a sampled strictly proper plant
+            delays.append(1)
             continue
         above = np.flatnonzero(r >= max(threshold * float(r.max()), noise_band))
         delays.append(int(above[0]))
