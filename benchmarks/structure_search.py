@@ -157,8 +157,8 @@ def run_boucwen(quick: bool, workers: list[int]) -> dict | None:
         else dict(degrees=(1, 2), y_lags=(3,), x_lags=(4,), sign_sets=(("dy",), ("dx", "dy")))
     )
     res, times, same = timed_search(
-        workers, xs, ys, criteria=("all",) if quick else ("aic", "all"),
-        term_sets=boucwen_term_sets(quick), refine=True, prune=MAX_TERMS,
+        workers, xs, ys, criteria=("aic",), term_set_criteria=("all",),
+        term_sets=boucwen_term_sets(quick), refine=True, prune=MAX_TERMS, refit=not quick,
         refine_options={"max_nfev": 30 if quick else 100},
         prune_options={"refine_nfev": 10 if quick else 20},
         validation_fraction=0.25, **grid,

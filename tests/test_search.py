@@ -174,3 +174,14 @@ def test_bad_arguments(eq13_data):
         structure_search(x, y, input_delay="guess")
     with pytest.raises(InputError, match="x"):
         structure_search(np.ones_like(y), y)
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_gives_the_same_table(eq13_data):
+    pytest.importorskip("dask.distributed")
+    x, y = eq13_data
+    kw = dict(degrees=(1,), y_lags=(1,), x_lags=(1,), sign_sets=(("dx",), ()), input_delay=1)
+    local = structure_search(x, y, n_workers=1, **kw)
+    dask = structure_search(x, y, scheduler="local", n_workers=2, **kw)
+    key = lambda r: (r["name"], r["stage"], r["terms"], r["nrmse"], r["status"])  # noqa: E731
+    assert [key(r) for r in dask.rows] == [key(r) for r in local.rows]

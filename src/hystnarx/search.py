@@ -259,6 +259,7 @@ def _grid(
     sign_sets,
     criteria,
     term_sets,
+    set_criteria,
     delay,
     constant,
     max_candidates,
@@ -290,7 +291,7 @@ def _grid(
         ts = _drop_early_input_lags(as_terms(terms), delay)
         if not ts:
             raise InputError("term_sets", f"set {set_name!r} has no term at input lags ≥ {delay}")
-        for crit in criteria:
+        for crit in set_criteria:
             cands.append(SearchCandidate(f"{set_name} {crit}", tuple(map(str, ts)), crit))
     return cands, skipped
 
@@ -540,6 +541,7 @@ def structure_search(
     sign_sets: Sequence[Sequence[str]] = SIGN_SETS,
     criteria: Sequence[str] = ("aic",),
     term_sets: Mapping[str, Sequence[Term | str]] | None = None,
+    term_set_criteria: Sequence[str] | None = None,
     constant: bool = True,
     refine: bool = True,
     prune: int | None = None,
@@ -585,6 +587,8 @@ def structure_search(
     term_sets : mapping of str to sequence of terms, optional
         Explicit candidate sets searched besides the grid (e.g. physics-motivated
         regressors); terms reading an input at a lag below the delay are dropped.
+    term_set_criteria : sequence of str, optional
+        Criteria for the explicit term sets (default: ``criteria``).
     constant : bool
         Include the constant term in the grid's candidates.
     refine : bool
@@ -655,6 +659,11 @@ def structure_search(
         raise InputError("criteria", "is empty")
     for c in criteria:
         check_choice(c, "criteria", SEARCH_CRITERIA)
+    set_criteria = criteria if term_set_criteria is None else list(term_set_criteria)
+    if not set_criteria:
+        raise InputError("term_set_criteria", "is empty")
+    for c in set_criteria:
+        check_choice(c, "term_set_criteria", SEARCH_CRITERIA)
     if not degrees or not sign_sets:
         raise InputError("degrees" if not degrees else "sign_sets", "is empty")
     fraction = check_scalar(validation_fraction, "validation_fraction", low=0.0, high=1.0)
@@ -694,8 +703,8 @@ def structure_search(
             raise InputError("validation", "has a different number of inputs than x")
 
     cands, skipped = _grid(
-        n_inputs, degrees, ylags, xlags, sign_sets, criteria, term_sets, delay, constant,
-        max_candidates,
+        n_inputs, degrees, ylags, xlags, sign_sets, criteria, term_sets, set_criteria, delay,
+        constant, max_candidates,
     )
     if not cands:
         raise InputError("max_candidates", "every grid point has too many candidate terms")
