@@ -19,9 +19,13 @@
 Both searches run on 1 process (in the calling process) and on 2 local processes
 (``hystnarx.execution.run_tasks``); the tables are checked identical and the wall-time ratio
 is ``speedup_2_vs_1``. The 1-process run is the reference measured in the same run.
+"Identical" allows 1e-6 relative differences in nRMSE (floating-point reductions in numpy
+depend on memory alignment, which differs between processes; docs/search.md); the bitwise
+comparison is printed too.
 
 Run:  python benchmarks/structure_search.py [--quick] [--json] [--workers 1 2]
       [--skip-circuit] [--skip-boucwen]
+With --json the JSON object goes to stdout and the tables to stderr.
 Needs: the six official Bouc–Wen files in ../shared/data/boucwen (else that part is skipped).
 """
 
@@ -102,16 +106,39 @@ def _key(rows):
     return [(r["name"], r["stage"], r["terms"], r["nrmse"], r["status"]) for r in rows]
 
 
+def _same(a, b, rtol: float = 1e-6) -> bool:
+    """Same rows in the same order, nRMSE equal to ``rtol`` (see docs/search.md)."""
+    if len(a) != len(b):
+        return False
+    for ra, rb in zip(a, b):
+        if ra[:3] != rb[:3] or ra[4] != rb[4]:
+            return False
+        if ra[3] != rb[3] and not abs(ra[3] - rb[3]) <= rtol * abs(ra[3]):
+            return False
+    return True
+
+
 def timed_search(workers: list[int], *args, **kwargs):
-    """Run the same search on each worker count; return the last result and wall times."""
+    """Run the same search on each worker count; return the last result and wall times.
+
+    ``same`` (tables equal to ``rtol`` 1e-6) and ``bitwise`` (exactly equal) compare
+    the tables of all worker counts.
+    """
     times, result, tables = {}, None, []
     for n in workers:
         t0 = time.perf_counter()
-        result = structure_search(*args, n_workers=n, **kwargs)
+        result = structure_search(*args, n_workers=n, progress=True, **kwargs)
         times[n] = time.perf_counter() - t0
         tables.append(_key(result.rows))
-    same = all(t == tables[0] for t in tables)
-    return result, times, same
+    bitwise = all(t == tables[0] for t in tables)
+    same = all(_same(t, tables[0]) for t in tables)
+    if not bitwise:  # say where the tables differ
+        for n, t in zip(workers, tables):
+            diff = [(a, b) for a, b in zip(t, tables[0]) if a != b]
+            if diff:
+                print(f"{n} workers: {len(diff)} row(s) differ from {workers[0]}, first "
+                      f"{diff[0][0]} vs {diff[0][1]}", file=sys.stderr)
+    return result, times, same, bitwise
 
 
 def run_circuit(quick: bool, workers: list[int]) -> dict:
@@ -122,7 +149,7 @@ def run_circuit(quick: bool, workers: list[int]) -> dict:
         if quick
         else dict(degrees=(1, 2, 3), y_lags=(1, 2), x_lags=(1, 2), sign_sets=SIGN_SETS)
     )
-    res, times, same = timed_search(
+    res, times, same, bitwise = timed_search(
         workers, data["u_id"], data["y_id"], criteria=("bic",), refine=True,
         refine_options={"max_nfev": 50}, **grid,
     )
@@ -130,7 +157,8 @@ def run_circuit(quick: bool, workers: list[int]) -> dict:
     y_sim = m.free_run(data["u_val"], data["y_val"], on_divergence="flag")
     test = float("inf") if not np.all(np.isfinite(y_sim)) else nrmse(
         data["y_val"], y_sim, skip=m.start)
-    return {"result": res, "times": times, "same_table": same, "test_nrmse": test,
+    return {"result": res, "times": times, "same_table": same, "bitwise": bitwise,
+            "test_nrmse": test,
             "n_candidates": sum(r["stage"] == "ls" for r in res.rows)}
 
 
@@ -156,7 +184,7 @@ def run_boucwen(quick: bool, workers: list[int]) -> dict | None:
         if quick
         else dict(degrees=(1, 2), y_lags=(3,), x_lags=(4,), sign_sets=(("dy",), ("dx", "dy")))
     )
-    res, times, same = timed_search(
+    res, times, same, bitwise = timed_search(
         workers, xs, ys, criteria=("aic",), term_set_criteria=("all",),
         term_sets=boucwen_term_sets(quick), refine=True, prune=MAX_TERMS, refit=not quick,
         refine_options={"max_nfev": 30 if quick else 100},
@@ -167,7 +195,7 @@ def run_boucwen(quick: bool, workers: list[int]) -> dict | None:
     u_ms, y_ms = np.asarray(data.u_val_multisine), np.asarray(data.y_val_multisine)
     u_sw, y_sw = np.asarray(data.u_val_sweep), np.asarray(data.y_val_sweep)
     return {  # the test sets, scored once on the selected model
-        "result": res, "times": times, "same_table": same,
+        "result": res, "times": times, "same_table": same, "bitwise": bitwise,
         "rmse_multisine": boucwen_score(m, u_ms, y_ms),
         "rmse_sweep": boucwen_score(m, u_sw, y_sw),
         "n_terms": m.n_terms,
@@ -199,6 +227,7 @@ def main(argv: list[str] | None = None) -> int:
             circuit_wall_s={str(k): v for k, v in circ["times"].items()},
             circuit_speedup_2_vs_1=_speedup(circ["times"]),
             circuit_same_table=circ["same_table"],
+            circuit_bitwise_identical=circ["bitwise"],
             circuit_n_candidates=circ["n_candidates"],
             circuit_best=best["name"] + " / " + best["stage"],
             circuit_best_terms=best["terms"],
@@ -221,32 +250,34 @@ def main(argv: list[str] | None = None) -> int:
             boucwen_wall_s={str(k): v for k, v in bw["times"].items()},
             boucwen_speedup_2_vs_1=_speedup(bw["times"]),
             boucwen_same_table=bw["same_table"],
+            boucwen_bitwise_identical=bw["bitwise"],
             boucwen_n_candidates=bw["n_candidates"],
             boucwen_input_delay=bw["result"].input_delay_,
         )
     main_times = bw["times"] if bw is not None else (circ["times"] if circ else {})
     out["speedup_2_vs_1"] = _speedup(main_times)
     out["deterministic"] = all(r["same_table"] for r in (circ, bw) if r is not None)
-    if a.json:
-        print(json.dumps(out, indent=1))
-        return 0
+    stream = sys.stderr if a.json else sys.stdout  # --json: the tables go to stderr
     for label, r in (("circuit", circ), ("Bouc–Wen", bw)):
         if r is None:
             continue
         walls = ", ".join(f"{k} process(es) {v:.1f} s" for k, v in r["times"].items())
         print(f"== {label}: {r['n_candidates']} candidates; wall time {walls}; "
               f"speed-up 2 vs 1: {_speedup(r['times']) or float('nan'):.2f}; "
-              f"tables identical: {r['same_table']}")
-        print(r["result"].table(max_rows=a.rows))
+              f"tables identical: {r['same_table']} (bitwise: {r['bitwise']})", file=stream)
+        print(r["result"].table(max_rows=a.rows), file=stream)
     if circ is not None:
         print(f"circuit: selected {out['circuit_best']} ({out['circuit_best_terms']} terms), "
               f"free-run nRMSE validation part {out['circuit_validation_nrmse']:.4g}, "
-              f"separate validation record {out['circuit_test_nrmse']:.4g}")
+              f"separate validation record {out['circuit_test_nrmse']:.4g}", file=stream)
     if bw is not None:
         print(f"Bouc–Wen: selected {out['boucwen_best']} ({bw['n_terms']} terms); test sets "
               f"(scored once): multisine {bw['rmse_multisine']:.3g} m, sweep "
               f"{bw['rmse_sweep']:.3g} m; target ≤ {TARGET_RMSE:g} m on both with ≤ "
-              f"{MAX_TERMS} terms: {'met' if out['boucwen_target_met'] else 'NOT met'}")
+              f"{MAX_TERMS} terms: {'met' if out['boucwen_target_met'] else 'NOT met'}",
+              file=stream)
+    if a.json:
+        print(json.dumps(out, indent=1))
     return 0
 
 

@@ -139,8 +139,11 @@ def test_two_workers_give_the_same_table_as_one(eq13_data):
               input_delay=1)
     one = structure_search(x, y, n_workers=1, **kw)
     two = structure_search(x, y, n_workers=2, **kw)
-    key = lambda r: (r["name"], r["stage"], r["terms"], r["nrmse"], r["status"])  # noqa: E731
+    key = lambda r: (r["name"], r["stage"], r["terms"], r["status"])  # noqa: E731
     assert [key(r) for r in one.rows] == [key(r) for r in two.rows]
+    # numpy's SIMD reductions depend on memory alignment, which differs between processes
+    np.testing.assert_allclose([r["nrmse"] for r in one.rows], [r["nrmse"] for r in two.rows],
+                               rtol=1e-9)
 
 
 def test_explicit_term_sets_and_validation_records(eq13_data):

@@ -47,7 +47,7 @@ import itertools
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -56,7 +56,7 @@ from numpy.typing import ArrayLike
 
 from ._validation import as_inputs, as_signal, check_choice, check_scalar
 from .errors import ConvergenceError, HystnarxError, InputError
-from .execution import run_tasks
+from .execution import available_workers, run_tasks
 from .identification import frols, least_squares
 from .identification import prune as prune_one_step
 from .model import PolynomialNARX
@@ -722,8 +722,6 @@ def structure_search(
         },
     }
     if n_workers is None:
-        from .execution import available_workers
-
         n_workers = available_workers()
     t0 = time.perf_counter()
     results = run_tasks(
@@ -807,7 +805,7 @@ def _refit(best, cands, recs, shared, lead, fallback) -> PolynomialNARX:
         **opts,
         "refine": best["stage"] != "ls",
         "prune": opts["prune"] if best["stage"] == "pruned" else None,
-    }}, replace(cand), 0)
+    }}, cand, 0)
     row = next((r for r in rows if r["stage"] == best["stage"]), None)
     if row is None or row["model_terms"] is None or row["status"] != "ok":
         return fallback
