@@ -9,6 +9,7 @@ ROOT = Path(__file__).resolve().parents[1] / "src" / "hystnarx"
 
 LAYER = {
     "errors": 0, "_validation": 0, "_fileio": 0, "_progress": 0, "_moved": 0, "compiled": 0,
+    "execution": 0,
     "signals": 1, "control.tf": 1, "control.pid": 1, "control.tuning": 1,
     "control.stepinfo": 1, "control.excitation": 1,
     "plants": 2, "plants.base": 2, "plants.circuit": 2, "plants.daq": 2, "plants.boucwen": 2,
@@ -17,6 +18,7 @@ LAYER = {
     "data": 3, "datasets": 3,
     "narx": 4, "narx.terms": 4, "narx.lowered": 4, "narx.model": 4, "narx.identification": 4,
     "narx.metrics": 1, "narx.interop": 4, "narx.refine": 4,  # metrics: used by control.tf
+    "narx.search": 4,
     "analysis": 5, "inverse": 5, "inverse.law": 5, "inverse.kernel": 5, "inverse.compensator": 5,
     "paper_structure": 5, "baselines": 5,
     "control": 1, "closedloop": 6,
