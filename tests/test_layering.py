@@ -19,7 +19,8 @@ LAYER = {
     "narx.metrics": 1, "narx.interop": 4, "narx.refine": 4,  # metrics: used by control.tf
     "analysis": 5, "inverse": 5, "inverse.law": 5, "inverse.kernel": 5, "inverse.compensator": 5,
     "paper_structure": 5, "baselines": 5,
-    "control": 1, "closedloop": 6,
+    "control": 1, "closedloop": 6, "adaptive_scenarios": 6,
+    "narx.online": 4, "inverse.adaptive": 5,
     "plotting": 7, "report": 7, "experiments": 7,
     "cli": 8, "__main__": 8,
 }

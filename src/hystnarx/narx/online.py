@@ -1,0 +1,571 @@
+"""Recursive least squares for a fixed NARX structure (online identification).
+
+:class:`OnlineNARX` re-estimates the coefficients θ of a :class:`PolynomialNARX` sample by
+sample, keeping its terms. At sample ``k`` the regressor vector ψ_k (eq. 3–4, 6) is built
+from the measured signals with the model's lowered form (:mod:`hystnarx.narx.lowered`:
+:func:`~hystnarx.narx.lowered.term_product`, :func:`~hystnarx.narx.lowered.sign`), and the
+estimate is updated by exponentially weighted recursive least squares
+
+.. math::
+
+    e_k = y_k - ψ_k^T \\hat θ_{k-1}, \\qquad
+    K_k = \\frac{P_{k-1} ψ_k}{λ_k + ψ_k^T P_{k-1} ψ_k}, \\qquad
+    \\hat θ_k = \\hat θ_{k-1} + K_k e_k, \\qquad
+    P_k = \\frac{P_{k-1} - K_k ψ_k^T P_{k-1}}{λ_k}
+
+(Ljung & Söderström 1983, §2.6), which minimises ``Σ_j λ^{k-j} e_j²`` (the weighted form of
+eq. 6–7).
+
+Numerically safe form. ``P`` is never formed: it is carried as ``P = U D Uᵀ`` (``U`` unit
+upper triangular, ``D`` diagonal and positive) and updated by Bierman's UD measurement
+update (Bierman 1977, ch. V; Ljung & Söderström 1983, §6.2), which keeps ``P`` symmetric and
+positive definite in floating point, where the textbook ``P`` update loses both.
+
+No wind-up under poor excitation. With ``λ < 1`` and a regressor that stops varying (a
+constant reference), ``P`` grows like ``λ^{-k}`` in the unexcited directions — covariance
+wind-up, after which the next excitation throws the estimate about. Two guards:
+
+* covariance bound: forgetting is switched off (``λ_k = 1``) at any sample at which
+  ``trace P ≥ trace_max`` (a bounded-trace variant of exponential forgetting, cf. Ljung &
+  Söderström 1983, §5.6), so ``trace P`` never exceeds ``trace_max`` by more than one
+  step's ``1/λ`` (default ``trace_max`` = the initial trace ``n p0``);
+* dead zone: no update at all (neither the estimate nor ``P``) when ``|e_k| ≤ dead_zone``,
+  so data that carry no information beyond the noise level do not move anything.
+
+Timing: ``update(u_k, y_k)`` takes the samples of the input and output *at the same
+index* ``k``, as ``identify(x, y)`` does; ``y_k`` is then predicted from the history
+(samples before ``k``, and ``x_k`` only for lag-0 input terms). The first ``model.start``
+samples only fill the history (no update), as the regressor matrix starts at row ``start``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike
+
+from .._validation import as_inputs, as_signal, check_scalar
+from ..errors import InputError
+from .lowered import (
+    OUTPUT_ROW,
+    SignalLayout,
+    input_row,
+    n_signal_rows,
+    pack_terms,
+    packed_terms_size,
+    sign,
+    sign_dinput_row,
+    sign_doutput_row,
+    sign_input_row,
+    sign_output_row,
+    term_product,
+    unpack_terms,
+)
+from .model import PolynomialNARX
+from .terms import as_terms
+
+__all__ = [
+    "OnlineNARX",
+    "adapted_terms",
+    "check_forgetting",
+    "check_structure",
+    "rls_fit_kernel",
+    "rls_observe",
+    "rls_reset_covariance",
+    "rls_set_input",
+    "rls_update",
+]
+
+# ------------------------------------------------------------------ parameter vector
+# [m, rows, W, n_terms, n_factors, start, forgetting, trace_max, dead_zone, n_adapted,
+#  offset of the adapted indices] + packed terms + adapted term indices (n_adapted)
+R_M, R_ROWS, R_W, R_NT, R_NF, R_START, R_LAM, R_TRMAX, R_DZ, R_NA, R_OIDX = range(11)
+R_HEAD = 11
+# ------------------------------------------------------------------ state vector
+# [history W × rows][k, last e, updates, forgetting-off count][θ (n)][U (a×a)][D (a)][ψ (n)]
+# [ψ_a][f][g][L] (a each): n terms, a of them adapted
+S_K, S_E, S_UPD, S_HELD = range(4)
+
+
+def state_offsets(n_terms: int, width: int, rows: int, n_adapted: int | None = None
+                  ) -> dict[str, int]:
+    """Offsets of the blocks of the RLS state vector (see the module source)."""
+    a = n_terms if n_adapted is None else n_adapted
+    o: dict[str, int] = {}
+    o["scalars"] = width * rows
+    o["theta"] = o["scalars"] + 4
+    o["U"] = o["theta"] + n_terms
+    o["D"] = o["U"] + a * a
+    o["psi"] = o["D"] + a
+    o["psi_a"] = o["psi"] + n_terms
+    o["size"] = o["psi_a"] + 4 * a
+    return o
+
+
+@njit(cache=True, inline="always")
+def _layout(params):  # pragma: no cover - compiled
+    m = int(params[R_M])
+    rows = int(params[R_ROWS])
+    W = int(params[R_W])
+    nt = int(params[R_NT])
+    return m, rows, W, nt
+
+
+@njit(cache=True, inline="always")
+def _offsets(nt, na, W, rows):  # pragma: no cover - compiled
+    o_sc = W * rows
+    o_th = o_sc + 4
+    o_u = o_th + nt
+    o_d = o_u + na * na
+    o_psi = o_d + na
+    return o_sc, o_th, o_u, o_d, o_psi
+
+
+@njit(cache=True)
+def rls_observe(params, state, y):  # pragma: no cover - compiled
+    """Advance the history by one sample and write the output ``y_k`` into it.
+
+    The input signals of the new sample are zero until :func:`rls_set_input`. Before the
+    first sample the history is the output held at ``y_0`` (signs of increments 0).
+    """
+    m, rows, W, _nt = _layout(params)
+    o_sc = W * rows
+    c = (W - 1) * rows
+    k = state[o_sc + S_K]
+    if k == 0.0:
+        for i in range(W * rows):
+            state[i] = 0.0
+        for w in range(W):
+            state[w * rows + OUTPUT_ROW] = y
+            state[w * rows + sign_output_row(m)] = sign(y)
+    else:
+        for i in range(c):
+            state[i] = state[i + rows]
+        for r in range(rows):
+            state[c + r] = 0.0
+        state[c + OUTPUT_ROW] = y
+        state[c + sign_doutput_row(m)] = sign(y - state[c - rows + OUTPUT_ROW])
+        state[c + sign_output_row(m)] = sign(y)
+    state[o_sc + S_K] = k + 1.0
+
+
+@njit(cache=True)
+def rls_set_input(params, state, i, u):  # pragma: no cover - compiled
+    """Write input ``x_i`` (1-based ``i``) of the current sample into the history.
+
+    At the first sample the input history is ``u`` held (increment sign 0).
+    """
+    m, rows, W, _nt = _layout(params)
+    c = (W - 1) * rows
+    xr = input_row(m, i)
+    first = state[W * rows + S_K] <= 1.0
+    if first:
+        for w in range(W):
+            state[w * rows + xr] = u
+            state[w * rows + sign_input_row(m, i)] = sign(u)
+            state[w * rows + sign_dinput_row(m, i)] = 0.0
+    else:
+        state[c + xr] = u
+        state[c + sign_dinput_row(m, i)] = sign(u - state[c - rows + xr])
+        state[c + sign_input_row(m, i)] = sign(u)
+
+
+@njit(cache=True, inline="always")
+def _trace(state, o_u, o_d, n):  # pragma: no cover - compiled
+    tr = 0.0
+    for j in range(n):
+        s = 1.0
+        for i in range(j):
+            u = state[o_u + i * n + j]
+            s += u * u
+        tr += state[o_d + j] * s
+    return tr
+
+
+@njit(cache=True, inline="always")
+def _bierman(state, o_u, o_d, o_a, n, lam):  # pragma: no cover - compiled
+    """Bierman's UD update of ``P = U D Uᵀ`` with forgetting ``lam`` for the regressor at
+    ``state[o_a:o_a+n]``; leaves the unnormalised gain in ``L`` and returns β (K = L/β)."""
+    o_f = o_a + n
+    o_g = o_f + n
+    o_l = o_g + n
+    for j in range(n):  # f = Uᵀ ψ, g = D f
+        s = state[o_a + j]
+        for i in range(j):
+            s += state[o_u + i * n + j] * state[o_a + i]
+        state[o_f + j] = s
+        state[o_g + j] = state[o_d + j] * s
+    beta = lam
+    for j in range(n):
+        fj = state[o_f + j]
+        gj = state[o_g + j]
+        beta_prev = beta
+        beta = beta_prev + fj * gj
+        state[o_d + j] = state[o_d + j] * beta_prev / (beta * lam)
+        state[o_l + j] = gj
+        mu = -fj / beta_prev
+        for i in range(j):
+            uij = state[o_u + i * n + j]
+            state[o_u + i * n + j] = uij + state[o_l + i] * mu
+            state[o_l + i] += uij * gj
+    return beta
+
+
+@njit(cache=True)
+def rls_update(params, state):  # pragma: no cover - compiled
+    """One RLS step on the current sample of the history; returns the a-priori error ``e_k``.
+
+    Returns 0.0 (no update) while fewer than ``start + 1`` samples have been seen. Terms that
+    are not adapted keep their coefficients (their contribution is part of the prediction).
+    """
+    _m, rows, W, nt = _layout(params)
+    nf = int(params[R_NF])
+    na = int(params[R_NA])
+    o_idx = int(params[R_OIDX])
+    start = int(params[R_START])
+    lam = params[R_LAM]
+    trmax = params[R_TRMAX]
+    dz = params[R_DZ]
+    table = unpack_terms(params, R_HEAD, nt, nf)
+    o_sc, o_th, o_u, o_d, o_psi = _offsets(nt, na, W, rows)
+    o_a = o_psi + nt
+    k = int(state[o_sc + S_K]) - 1  # index of the current sample
+    if k < start:
+        state[o_sc + S_E] = 0.0
+        return 0.0
+    c = W - 1
+    pred = 0.0
+    for t in range(nt):
+        p = term_product(state, rows, c, t, 1.0, table)
+        state[o_psi + t] = p
+        pred += p * state[o_th + t]
+    e = state[c * rows + OUTPUT_ROW] - pred
+    state[o_sc + S_E] = e
+    if not (abs(e) > dz):
+        return e
+    for j in range(na):
+        state[o_a + j] = state[o_psi + int(params[o_idx + j])]
+    lk = lam
+    if lam < 1.0 and _trace(state, o_u, o_d, na) >= trmax:
+        lk = 1.0
+        state[o_sc + S_HELD] += 1.0
+    beta = _bierman(state, o_u, o_d, o_a, na, lk)
+    o_l = o_a + 3 * na
+    for j in range(na):
+        state[o_th + int(params[o_idx + j])] += state[o_l + j] / beta * e
+    state[o_sc + S_UPD] += 1.0
+    return e
+
+
+@njit(cache=True)
+def rls_reset_covariance(params, state, p0):  # pragma: no cover - compiled
+    """``P ← p0 I`` (``U = I``, ``D = p0``); the estimate is kept."""
+    _m, rows, W, nt = _layout(params)
+    na = int(params[R_NA])
+    _o_sc, _o_th, o_u, o_d, _o_psi = _offsets(nt, na, W, rows)
+    for i in range(na):
+        for j in range(na):
+            state[o_u + i * na + j] = 1.0 if i == j else 0.0
+        state[o_d + i] = p0
+
+
+@njit(cache=True)
+def rls_fit_kernel(params, state, x, y, errors):  # pragma: no cover - compiled
+    """:func:`rls_observe`, :func:`rls_set_input` (every input), :func:`rls_update` per sample."""
+    n, m = x.shape
+    for k in range(n):
+        rls_observe(params, state, y[k])
+        for i in range(m):
+            rls_set_input(params, state, i + 1, x[k, i])
+        errors[k] = rls_update(params, state)
+
+
+def rls_params(
+    model: PolynomialNARX,
+    forgetting: float,
+    trace_max: float,
+    dead_zone: float,
+    adapted: list[int] | None = None,
+) -> np.ndarray:
+    """The RLS parameter vector of ``model``'s structure (header, packed terms, adapted)."""
+    low = model.lowered()
+    table = low.table
+    idx = list(range(model.n_terms)) if adapted is None else list(adapted)
+    head = np.zeros(R_HEAD)
+    head[R_M] = model.n_inputs
+    head[R_ROWS] = n_signal_rows(model.n_inputs)
+    head[R_W] = low.start + 1
+    head[R_NT] = table.n_terms
+    head[R_NF] = len(table.f_sig)
+    head[R_START] = low.start
+    head[R_LAM] = forgetting
+    head[R_TRMAX] = trace_max
+    head[R_DZ] = dead_zone
+    head[R_NA] = len(idx)
+    head[R_OIDX] = R_HEAD + packed_terms_size(table)
+    return np.concatenate([head, pack_terms(table), np.asarray(idx, dtype=np.float64)])
+
+
+def rls_state(
+    model: PolynomialNARX, theta: np.ndarray, p0: float, n_adapted: int | None = None
+) -> np.ndarray:
+    """A fresh RLS state: empty history, estimate ``theta``, ``P = p0 I``."""
+    n = model.n_terms
+    a = n if n_adapted is None else n_adapted
+    width = model.start + 1
+    rows = n_signal_rows(model.n_inputs)
+    o = state_offsets(n, width, rows, a)
+    state = np.zeros(o["size"])
+    state[o["theta"] : o["theta"] + n] = theta
+    state[o["U"] : o["U"] + a * a] = np.eye(a).reshape(-1)
+    state[o["D"] : o["D"] + a] = p0
+    return state
+
+
+def adapted_terms(model: PolynomialNARX, adapt: Any) -> list[int]:
+    """Indices of the terms RLS re-estimates.
+
+    ``adapt`` is ``"all"``, ``"input"`` (the terms with an input-derived factor: ``x_i``,
+    ``sign(dx_i)``, ``sign(x_i)``; the others keep their coefficients) or a sequence of
+    terms (strings or :class:`~hystnarx.narx.terms.Term`) of the model.
+    """
+    if isinstance(adapt, str):
+        if adapt == "all":
+            return list(range(model.n_terms))
+        if adapt == "input":
+            idx = [j for j, t in enumerate(model.terms)
+                   if any(f.signal.input_index is not None for f in t.factors)]
+            if not idx:
+                raise InputError("adapt", "the model has no term that reads an input")
+            return idx
+        raise InputError("adapt", f"must be 'all', 'input' or a list of terms, got {adapt!r}")
+    try:
+        wanted = as_terms(list(adapt))
+    except TypeError:
+        raise InputError("adapt", f"must be 'all', 'input' or a list of terms, got "
+                                  f"{type(adapt).__name__}") from None
+    idx = []
+    for t in wanted:
+        if t not in model.terms:
+            raise InputError("adapt", f"term {t} is not in the model")
+        idx.append(model.terms.index(t))
+    if not idx or len(set(idx)) != len(idx):
+        raise InputError("adapt", "needs at least one term, each once")
+    return sorted(idx)
+
+
+def check_structure(model: Any, name: str = "model") -> PolynomialNARX:
+    """Validate a model whose structure RLS can re-estimate (no noise terms)."""
+    if not isinstance(model, PolynomialNARX):
+        raise InputError(name, f"must be a PolynomialNARX, got {type(model).__name__}")
+    if model.has_noise_terms:
+        raise InputError(
+            name,
+            "has noise (e) terms; recursive least squares here re-estimates a process model "
+            "(pass model.process_model())",
+        )
+    return model
+
+
+def check_forgetting(v: Any) -> float:
+    """Validate a forgetting factor λ ∈ [0.5, 1]."""
+    lam = check_scalar(v, "forgetting", positive=True, high=1.0)
+    if lam < 0.5:
+        raise InputError("forgetting", f"must be in [0.5, 1] (memory ≥ 2 samples), got {lam:g}")
+    return lam
+
+
+class OnlineNARX:
+    """Recursive least squares (Bierman UD form) for a fixed NARX structure.
+
+    Parameters
+    ----------
+    model : PolynomialNARX
+        The structure (terms) and the initial estimate θ_0 (its coefficients). No noise
+        terms (use ``model.process_model()``).
+    forgetting : float
+        Forgetting factor λ in [0.5, 1] (1: ordinary RLS). The memory is about
+        ``1/(1 − λ)`` samples.
+    p0 : float
+        Initial covariance ``P_0 = p0 I`` (> 0): large (1e6) to let the data decide, small to
+        trust θ_0. Also the covariance after :meth:`reset_covariance`.
+    trace_max : float, optional
+        Covariance bound: no forgetting at samples with ``trace P ≥ trace_max``. Default
+        ``n · p0`` for ``n`` adapted coefficients (``P`` never grows beyond its initial size).
+    dead_zone : float
+        No update when the a-priori error ``|e_k| ≤ dead_zone`` (output units, ≥ 0).
+    adapt : "all", "input" or sequence of terms
+        Which coefficients are re-estimated (:func:`adapted_terms`); the others are held at
+        the model's values. ``"input"`` keeps the output dynamics and adapts the terms that
+        read the input (where a drifting gain or hysteresis width shows up).
+
+    Attributes
+    ----------
+    coefficients_ : ndarray
+        The current estimate θ̂_k.
+    adapted_ : list of int
+        Indices of the re-estimated terms.
+    n_updates_ : int
+        Samples at which the estimate was updated.
+    last_error_ : float
+        The a-priori prediction error of the last sample.
+
+    Examples
+    --------
+    >>> import numpy as np, hystnarx as hx
+    >>> from hystnarx.narx.online import OnlineNARX
+    >>> true = hx.paper_model()
+    >>> x = np.sin(np.arange(2000) / 30.0) * (1 + 0.5 * np.sin(np.arange(2000) / 97.0))
+    >>> y = true.free_run(x)
+    >>> start = hx.PolynomialNARX(true.terms, np.zeros(true.n_terms))
+    >>> rls = OnlineNARX(start, forgetting=1.0, p0=1e8).fit(x, y)
+    >>> bool(np.max(np.abs(rls.coefficients_ - true.coefficients)) < 1e-6)
+    True
+    """
+
+    def __init__(
+        self,
+        model: PolynomialNARX,
+        *,
+        forgetting: float = 0.995,
+        p0: float = 1e3,
+        trace_max: float | None = None,
+        dead_zone: float = 0.0,
+        adapt: Any = "all",
+    ) -> None:
+        self.structure = check_structure(model)
+        self.adapted_ = adapted_terms(model, adapt)
+        self.forgetting = check_forgetting(forgetting)
+        self.p0 = check_scalar(p0, "p0", positive=True)
+        n = len(self.adapted_)
+        self.trace_max = (
+            n * self.p0 if trace_max is None else check_scalar(trace_max, "trace_max",
+                                                              positive=True)
+        )
+        self.dead_zone = check_scalar(dead_zone, "dead_zone", nonnegative=True)
+        self._params = rls_params(model, self.forgetting, self.trace_max, self.dead_zone,
+                                  self.adapted_)
+        self._rows = n_signal_rows(model.n_inputs)
+        self._width = model.start + 1
+        self._o = state_offsets(model.n_terms, self._width, self._rows, n)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, coefficients: ArrayLike | None = None) -> OnlineNARX:
+        """Forget everything: empty history, θ̂ = ``coefficients`` (default θ_0), P = p0 I."""
+        if coefficients is None:
+            theta = self.structure.coefficients
+        else:
+            theta = as_signal(coefficients, "coefficients")
+            if theta.shape[0] != self.structure.n_terms:
+                raise InputError("coefficients", f"needs {self.structure.n_terms} values, "
+                                                 f"got {theta.shape[0]}")
+        self._state = rls_state(self.structure, theta, self.p0, len(self.adapted_))
+        return self
+
+    def reset_covariance(self, p0: float | None = None) -> None:
+        """``P ← p0 I`` keeping the estimate and the history (after a known change)."""
+        p = self.p0 if p0 is None else check_scalar(p0, "p0", positive=True)
+        rls_reset_covariance(self._params, self._state, p)
+
+    @property
+    def coefficients_(self) -> np.ndarray:
+        """The current estimate θ̂ (a copy)."""
+        o = self._o["theta"]
+        return self._state[o : o + self.structure.n_terms].copy()
+
+    @property
+    def covariance_(self) -> np.ndarray:
+        """``P = U D Uᵀ`` of the adapted coefficients (formed on request, never by the update)."""
+        n = len(self.adapted_)
+        U = self._state[self._o["U"] : self._o["U"] + n * n].reshape(n, n)
+        D = self._state[self._o["D"] : self._o["D"] + n]
+        return (U * D) @ U.T
+
+    @property
+    def n_updates_(self) -> int:
+        """Samples at which the estimate was updated."""
+        return int(self._state[self._o["scalars"] + S_UPD])
+
+    @property
+    def last_error_(self) -> float:
+        """A-priori prediction error ``e_k`` of the last sample."""
+        return float(self._state[self._o["scalars"] + S_E])
+
+    def model(self) -> PolynomialNARX:
+        """The structure with the current estimate, as a :class:`PolynomialNARX` snapshot."""
+        s = self.structure
+        meta = dict(s.metadata)
+        meta["online"] = {"forgetting": self.forgetting, "n_updates": self.n_updates_}
+        return PolynomialNARX(s.terms, self.coefficients_, n_inputs=s.n_inputs, metadata=meta)
+
+    # ------------------------------------------------------------------ updating
+    def update(self, u_k: float | ArrayLike, y_k: float) -> float:
+        """Take the samples ``u_k`` (input(s)) and ``y_k`` at sample ``k``; return ``e_k``.
+
+        ``e_k = y_k − ψ_kᵀ θ̂_{k−1}`` is the a-priori prediction error (0.0 while the history
+        is filling, the first ``model.start`` samples).
+        """
+        y = _finite(y_k, "y_k")
+        m = self.structure.n_inputs
+        if m == 1 and np.ndim(u_k) == 0:
+            u = np.array([_finite(u_k, "u_k")])
+        else:
+            u = as_signal(u_k, "u_k")
+            if u.shape[0] != m:
+                raise InputError("u_k", f"needs {m} input value(s), got {u.shape[0]}")
+        rls_observe(self._params, self._state, y)
+        for i in range(m):
+            rls_set_input(self._params, self._state, i + 1, float(u[i]))
+        return float(rls_update(self._params, self._state))
+
+    def fit(self, u: ArrayLike, y: ArrayLike) -> OnlineNARX:
+        """Run the recursion over whole records (continuing from the current state).
+
+        ``u`` (N,) or (N, m) and ``y`` (N,) are aligned as for ``identify(x, y)``. The
+        a-priori errors are kept in ``errors_``. Call :meth:`reset` first for a fresh start.
+        """
+        xa = as_inputs(u, "u")
+        if xa.shape[1] != self.structure.n_inputs:
+            raise InputError("u", f"has {xa.shape[1]} input column(s); the model has "
+                                  f"{self.structure.n_inputs}")
+        ya = as_signal(y, "y")
+        if ya.shape[0] != xa.shape[0]:
+            raise InputError("y", f"has {ya.shape[0]} samples but u has {xa.shape[0]}")
+        errors = np.empty(ya.shape[0])
+        rls_fit_kernel(self._params, self._state, xa, ya, errors)
+        self.errors_ = errors
+        return self
+
+    # ------------------------------------------------------------------ compiled form
+    @property
+    def params(self) -> np.ndarray:
+        """The constant parameter vector the compiled kernels read (a copy)."""
+        return self._params.copy()
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the state vector (history, estimate, UD factors, scratch)."""
+        return self._state.copy()
+
+    @property
+    def layout(self) -> SignalLayout:
+        """The signal layout of the history buffer."""
+        return SignalLayout(self.structure.n_inputs)
+
+    def __repr__(self) -> str:
+        return (f"OnlineNARX(n_terms={self.structure.n_terms}, forgetting={self.forgetting:g}, "
+                f"p0={self.p0:g}, trace_max={self.trace_max:g}, dead_zone={self.dead_zone:g})")
+
+
+def _finite(v: Any, name: str) -> float:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise InputError(name, f"must be a number, got {type(v).__name__}") from None
+    if not math.isfinite(f):
+        raise InputError(name, f"must be finite, got {f}")
+    return f
