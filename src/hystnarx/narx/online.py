@@ -244,7 +244,7 @@ def rls_update(params, state):  # pragma: no cover - compiled
         pred += p * state[o_th + t]
     e = state[c * rows + OUTPUT_ROW] - pred
     state[o_sc + S_E] = e
-    if not (abs(e) > dz):
+    if dz > 0.0 and not (abs(e) > dz):
         return e
     for j in range(na):
         state[o_a + j] = state[o_psi + int(params[o_idx + j])]
