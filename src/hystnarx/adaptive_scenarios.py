@@ -38,6 +38,7 @@ from .inverse import InverseCompensator
 from .inverse.adaptive import AdaptiveInverseCompensator
 from .narx.identification import identify
 from .narx.model import PolynomialNARX
+from .narx.online import steady_state_covariance
 from .narx.refine import refine_free_run
 from .plants import Drift, make_plant
 from .plants.base import Plant
@@ -50,6 +51,7 @@ __all__ = [
     "adaptive_closed_loop",
     "default_drift",
     "drift_reference",
+    "identification_data",
     "identify_plant_model",
     "loop_pid",
     "run_drift_scenario",
@@ -263,18 +265,21 @@ def drift_reference(plant: Plant, *, duration: float, frequency: float = 0.5,
     return c + a * np.sin(theta)
 
 
-def identify_plant_model(plant: Plant, terms: tuple[str, ...] | list[str], *, seed: int = 1,
-                         duration: float = 60.0, rms_fraction: float = 0.4) -> PolynomialNARX:
-    """Least squares then free-run refinement of ``terms`` on 6 Hz filtered-noise excitation.
-
-    The excitation has RMS ``rms_fraction`` × the half input range, centred, clipped to
-    ``[u_min, u_max]``.
-    """
+def identification_data(plant: Plant, *, seed: int = 1, duration: float = 60.0,
+                        rms_fraction: float = 0.4) -> tuple[np.ndarray, np.ndarray]:
+    """6 Hz filtered noise of RMS ``rms_fraction`` × half the input range (centred, clipped
+    to ``[u_min, u_max]``) and the plant's response: ``(u, y)``."""
     lo, hi = plant.u_min, plant.u_max
     u = filtered_noise(fs=plant.fs, duration=duration, rms=rms_fraction * 0.5 * (hi - lo),
                        mean=0.5 * (hi + lo), seed=seed)
     u = np.clip(u, lo, hi)
-    y = plant.simulate(u)
+    return u, plant.simulate(u)
+
+
+def identify_plant_model(plant: Plant, terms: tuple[str, ...] | list[str], *, seed: int = 1,
+                         duration: float = 60.0, rms_fraction: float = 0.4) -> PolynomialNARX:
+    """Least squares then free-run refinement of ``terms`` on :func:`identification_data`."""
+    u, y = identification_data(plant, seed=seed, duration=duration, rms_fraction=rms_fraction)
     model = identify(u, y, terms=list(terms), selection="none")
     refined, _ = refine_free_run(model, u, y, max_nfev=100)
     return refined
@@ -362,6 +367,7 @@ def run_drift_scenario(
     record_every: int = 10,
     adaptive_options: dict[str, Any] | None = None,
     pid_options: dict[str, float] | None = None,
+    reference_options: dict[str, float] | None = None,
 ) -> DriftScenarioResult:
     """Run the fixed, adaptive and freshly identified compensators on one drifting plant.
 
@@ -382,11 +388,22 @@ def run_drift_scenario(
         Seed of the loops' measurement noise (the identification excitations use seeds
         1 and 2).
     memory_s : float
-        RLS memory in seconds: ``forgetting = 1 − 1/(memory_s · fs)``.
+        RLS memory in seconds: ``forgetting = 1 − 1/(memory_s · fs)``. The covariance bound
+        is the steady-state covariance under the identification excitation,
+        ``trace_max = trace((1 − λ) R⁻¹)`` (:func:`~hystnarx.narx.online.steady_state_covariance`),
+        and ``p0 = trace_max / n``.
     record_every : int
         θ is recorded every that many samples.
     adaptive_options : dict, optional
-        Further keyword arguments of :class:`AdaptiveInverseCompensator`.
+        Further keyword arguments of :class:`AdaptiveInverseCompensator` (defaults here:
+        the forgetting of ``memory_s`` and ``adapt="input"``: the drift moves the gain and
+        the hysteresis width, which enter through the input terms; the output dynamics are
+        held at the identified ones).
+    pid_options : dict, optional
+        Keyword arguments of :func:`loop_pid`.
+    reference_options : dict, optional
+        Keyword arguments of :func:`drift_reference` (``frequency``, ``move_s``, ``hold_s``,
+        ``amplitude``).
 
     Returns
     -------
@@ -413,10 +430,14 @@ def run_drift_scenario(
     m0 = identify_plant_model(nominal, spec.terms, seed=1)
     m_fresh = identify_plant_model(final, spec.terms, seed=2)
     drifting = make_plant(plant, fs=fs, drift=drift)
-    r = drift_reference(drifting, duration=duration)
+    r = drift_reference(drifting, duration=duration, **(reference_options or {}))
     limits = {"u_min": drifting.u_min, "u_max": drifting.u_max}
-    opts = {"forgetting": 1.0 - 1.0 / (memory_s * fs), "adapt": "input",
-            **(adaptive_options or {})}
+    lam = 1.0 - 1.0 / (memory_s * fs)
+    u_id, y_id = identification_data(nominal, seed=1)
+    p_ss = steady_state_covariance(m0, u_id, y_id, forgetting=lam, adapt="input")
+    bound = float(np.trace(p_ss))
+    opts = {"forgetting": lam, "adapt": "input", "trace_max": bound,
+            "p0": bound / p_ss.shape[0], **(adaptive_options or {})}
     comps = {
         "fixed": InverseCompensator(m0, output_source="reference", **limits),
         "adaptive": AdaptiveInverseCompensator(m0, output_source="reference", **limits,

@@ -77,6 +77,7 @@ __all__ = [
     "rls_reset_covariance",
     "rls_set_input",
     "rls_update",
+    "steady_state_covariance",
 ]
 
 # ------------------------------------------------------------------ parameter vector
@@ -355,6 +356,27 @@ def adapted_terms(model: PolynomialNARX, adapt: Any) -> list[int]:
     if not idx or len(set(idx)) != len(idx):
         raise InputError("adapt", "needs at least one term, each once")
     return sorted(idx)
+
+
+def steady_state_covariance(
+    model: PolynomialNARX, x: ArrayLike, y: ArrayLike, *, forgetting: float, adapt: Any = "all"
+) -> np.ndarray:
+    """``(1 − λ) R⁻¹``, ``R = mean ψψᵀ`` over a record: what ``P`` settles to under it.
+
+    With forgetting λ and a stationary excitation like the record's, ``P_k → (1 − λ) R⁻¹``
+    (Ljung & Söderström 1983, §5.6). Its trace is a natural covariance bound
+    (``trace_max``) and ``trace / n`` a natural ``p0``: ``P`` may then not grow beyond what
+    the identification data would keep it at. Rows and columns: the adapted terms.
+    """
+    lam = check_forgetting(forgetting)
+    idx = adapted_terms(model, adapt)
+    psi = model.regressor_matrix(x, y)[:, idx]
+    r = np.linalg.qr(psi / np.sqrt(psi.shape[0]), mode="r")  # R = rᵀ r, never formed
+    d = np.abs(np.diag(r))
+    if np.min(d) <= 1e-12 * np.max(d):
+        raise InputError("x", "the record does not excite every adapted term (R is singular)")
+    rinv = np.linalg.solve(r, np.eye(r.shape[0]))
+    return (1.0 - lam) * (rinv @ rinv.T)
 
 
 def check_structure(model: Any, name: str = "model") -> PolynomialNARX:
