@@ -176,3 +176,23 @@ def test_bad_step_and_loop_arguments():
     with pytest.raises(InputError, match="record_every"):
         adaptive_closed_loop(plant, np.zeros(10), pid=loop_pid(100.0), compensator=comp,
                              record_every=0)
+
+
+def test_online_loop_controller_runs_the_adaptive_compensator():
+    """LoopController (the rig-side controller) accepts it and agrees with the batch loop."""
+    from hystnarx.closedloop import LoopController
+
+    plant = hx.textbook_model().as_plant(fs=100.0)
+    model = hx.PolynomialNARX(hx.textbook_model().terms, [0.75, 0.35, 0.25])
+    r = 1.0 + sine(fs=100.0, duration=3.0, frequency=0.3)
+    kw = {"u_min": -8.0, "u_max": 8.0}
+    batch = closed_loop(plant, r, pid=loop_pid(100.0),
+                        compensator=AdaptiveInverseCompensator(model, **kw), **kw)
+    ctrl = LoopController(loop_pid(100.0), AdaptiveInverseCompensator(model, **kw), **kw)
+    y = plant.reset()
+    ctrl.reset(y, r0=r[0])
+    u = np.empty(r.size)
+    for k in range(r.size):
+        u[k] = ctrl.step(r[k], y)
+        y = plant.step(u[k])
+    assert np.array_equal(u, batch.u)
