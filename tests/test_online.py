@@ -107,6 +107,19 @@ def test_covariance_reset_tracks_a_step_change_within_200_samples_exactly():
     assert np.max(np.abs(rls.coefficients_ - after.coefficients)) < 1e-6
 
 
+def test_automatic_reset_tracks_a_step_change_within_200_samples():
+    """λ = 0.995 with covariance resetting on a detected change (|e| above a threshold well
+    over the rounding level): the new coefficients within 1e-6 after 200 samples, one reset,
+    none before the change."""
+    x, y, before, after, n0 = _step_change_data()
+    rls = OnlineNARX(before, forgetting=0.995, p0=1e6, reset_error=1e-6)
+    rls.fit(x[:n0], y[:n0])
+    assert rls.n_resets_ == 0
+    rls.fit(x[n0 : n0 + 200], y[n0 : n0 + 200])
+    assert rls.n_resets_ == 1
+    assert np.max(np.abs(rls.coefficients_ - after.coefficients)) < 1e-6
+
+
 def test_no_covariance_windup_without_excitation():
     """A held input after an excited stretch: the bounded trace stays bounded, the unbounded
     one grows by orders of magnitude, and the estimate does not move (noise free)."""
@@ -160,6 +173,8 @@ def test_partial_adaptation_holds_the_other_coefficients():
         ({"adapt": "some"}, "adapt"),
         ({"adapt": ["x1[k-3]"]}, "adapt"),
         ({"adapt": []}, "adapt"),
+        ({"reset_error": 0.0}, "reset_error"),
+        ({"reset_holdoff": -1}, "reset_holdoff"),
     ],
 )
 def test_bad_options(kwargs, arg):

@@ -54,7 +54,9 @@ from ..narx.model import PolynomialNARX
 from ..narx.online import (
     adapted_terms,
     check_forgetting,
+    check_reset_error,
     check_structure,
+    default_holdoff,
     rls_observe,
     rls_params,
     rls_reset_covariance,
@@ -255,6 +257,9 @@ class AdaptiveInverseCompensator:
     adapt : "all", "input" or sequence of terms
         Which coefficients RLS re-estimates (:func:`hystnarx.narx.online.adapted_terms`);
         ``"input"`` holds the output dynamics. The input gain term must be among them.
+    reset_error, reset_holdoff
+        Automatic covariance resetting on a large prediction error, as for
+        :class:`~hystnarx.narx.online.OnlineNARX` (off by default).
 
     Attributes
     ----------
@@ -289,6 +294,8 @@ class AdaptiveInverseCompensator:
         root_max: float = 0.95,
         reset_after: int = 1000,
         adapt: Any = "all",
+        reset_error: float = math.inf,
+        reset_holdoff: int | None = None,
     ) -> None:
         model = check_structure(model)
         if model.n_inputs != 1:
@@ -332,8 +339,11 @@ class AdaptiveInverseCompensator:
             raise InputError("root_max", f"must be < 1 (zeros inside the unit circle), "
                                          f"got {self.root_max:g}")
         self.reset_after = int(check_scalar(reset_after, "reset_after", integer=True, low=1))
+        self.reset_error = check_reset_error(reset_error)
+        self.reset_holdoff = default_holdoff(reset_holdoff, self.forgetting)
         self._rls_params = rls_params(model, self.forgetting, self.trace_max, self.dead_zone,
-                                      self.adapted_)
+                                      self.adapted_, reset_error=self.reset_error,
+                                      reset_holdoff=self.reset_holdoff, p0=self.p0)
         self._rls_offsets = state_offsets(model.n_terms, model.start + 1, n_signal_rows(1), n)
         self.last_flag_ = AdaptiveFlag.OK
         self.reset()

@@ -71,6 +71,8 @@ __all__ = [
     "OnlineNARX",
     "adapted_terms",
     "check_forgetting",
+    "check_reset_error",
+    "default_holdoff",
     "check_structure",
     "rls_fit_kernel",
     "rls_observe",
@@ -82,13 +84,16 @@ __all__ = [
 
 # ------------------------------------------------------------------ parameter vector
 # [m, rows, W, n_terms, n_factors, start, forgetting, trace_max, dead_zone, n_adapted,
-#  offset of the adapted indices] + packed terms + adapted term indices (n_adapted)
-R_M, R_ROWS, R_W, R_NT, R_NF, R_START, R_LAM, R_TRMAX, R_DZ, R_NA, R_OIDX = range(11)
-R_HEAD = 11
+#  offset of the adapted indices, reset threshold, reset hold-off, p0]
+#  + packed terms + adapted term indices (n_adapted)
+(R_M, R_ROWS, R_W, R_NT, R_NF, R_START, R_LAM, R_TRMAX, R_DZ, R_NA, R_OIDX, R_RTHR, R_RHOLD,
+ R_P0) = range(14)
+R_HEAD = 14
 # ------------------------------------------------------------------ state vector
 # [history W × rows][k, last e, updates, forgetting-off count][θ (n)][U (a×a)][D (a)][ψ (n)]
 # [ψ_a][f][g][L] (a each): n terms, a of them adapted
-S_K, S_E, S_UPD, S_HELD = range(4)
+S_K, S_E, S_UPD, S_HELD, S_LASTRESET, S_NRESET = range(6)
+N_SCALARS = 6
 
 
 def state_offsets(n_terms: int, width: int, rows: int, n_adapted: int | None = None
@@ -97,7 +102,7 @@ def state_offsets(n_terms: int, width: int, rows: int, n_adapted: int | None = N
     a = n_terms if n_adapted is None else n_adapted
     o: dict[str, int] = {}
     o["scalars"] = width * rows
-    o["theta"] = o["scalars"] + 4
+    o["theta"] = o["scalars"] + N_SCALARS
     o["U"] = o["theta"] + n_terms
     o["D"] = o["U"] + a * a
     o["psi"] = o["D"] + a
@@ -118,7 +123,7 @@ def _layout(params):  # pragma: no cover - compiled
 @njit(cache=True, inline="always")
 def _offsets(nt, na, W, rows):  # pragma: no cover - compiled
     o_sc = W * rows
-    o_th = o_sc + 4
+    o_th = o_sc + N_SCALARS
     o_u = o_th + nt
     o_d = o_u + na * na
     o_psi = o_d + na
@@ -249,6 +254,10 @@ def rls_update(params, state):  # pragma: no cover - compiled
         return e
     for j in range(na):
         state[o_a + j] = state[o_psi + int(params[o_idx + j])]
+    if abs(e) > params[R_RTHR] and k - state[o_sc + S_LASTRESET] >= params[R_RHOLD]:
+        _reset_ud(state, o_u, o_d, na, params[R_P0])  # a change detected: P ← p0 I
+        state[o_sc + S_LASTRESET] = k
+        state[o_sc + S_NRESET] += 1.0
     lk = lam
     if lam < 1.0 and _trace(state, o_u, o_d, na) >= trmax:
         lk = 1.0
@@ -261,16 +270,21 @@ def rls_update(params, state):  # pragma: no cover - compiled
     return e
 
 
+@njit(cache=True, inline="always")
+def _reset_ud(state, o_u, o_d, na, p0):  # pragma: no cover - compiled
+    for i in range(na):
+        for j in range(na):
+            state[o_u + i * na + j] = 1.0 if i == j else 0.0
+        state[o_d + i] = p0
+
+
 @njit(cache=True)
 def rls_reset_covariance(params, state, p0):  # pragma: no cover - compiled
     """``P ← p0 I`` (``U = I``, ``D = p0``); the estimate is kept."""
     _m, rows, W, nt = _layout(params)
     na = int(params[R_NA])
     _o_sc, _o_th, o_u, o_d, _o_psi = _offsets(nt, na, W, rows)
-    for i in range(na):
-        for j in range(na):
-            state[o_u + i * na + j] = 1.0 if i == j else 0.0
-        state[o_d + i] = p0
+    _reset_ud(state, o_u, o_d, na, p0)
 
 
 @njit(cache=True)
@@ -290,6 +304,10 @@ def rls_params(
     trace_max: float,
     dead_zone: float,
     adapted: list[int] | None = None,
+    *,
+    reset_error: float = math.inf,
+    reset_holdoff: int = 0,
+    p0: float = 1.0,
 ) -> np.ndarray:
     """The RLS parameter vector of ``model``'s structure (header, packed terms, adapted)."""
     low = model.lowered()
@@ -307,6 +325,9 @@ def rls_params(
     head[R_DZ] = dead_zone
     head[R_NA] = len(idx)
     head[R_OIDX] = R_HEAD + packed_terms_size(table)
+    head[R_RTHR] = reset_error
+    head[R_RHOLD] = reset_holdoff
+    head[R_P0] = p0
     return np.concatenate([head, pack_terms(table), np.asarray(idx, dtype=np.float64)])
 
 
@@ -320,6 +341,7 @@ def rls_state(
     rows = n_signal_rows(model.n_inputs)
     o = state_offsets(n, width, rows, a)
     state = np.zeros(o["size"])
+    state[o["scalars"] + S_LASTRESET] = -1e300
     state[o["theta"] : o["theta"] + n] = theta
     state[o["U"] : o["U"] + a * a] = np.eye(a).reshape(-1)
     state[o["D"] : o["D"] + a] = p0
@@ -392,6 +414,21 @@ def check_structure(model: Any, name: str = "model") -> PolynomialNARX:
     return model
 
 
+def check_reset_error(v: Any) -> float:
+    """Validate a reset threshold (> 0, ``inf`` for none)."""
+    if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) \
+            and math.isinf(v) and v > 0:
+        return math.inf
+    return check_scalar(v, "reset_error", positive=True)
+
+
+def default_holdoff(v: Any, forgetting: float) -> int:
+    """``reset_holdoff`` or its default, the forgetting memory ``1/(1 − λ)`` samples."""
+    if v is None:
+        return 10**6 if forgetting >= 1.0 else int(math.ceil(1.0 / (1.0 - forgetting)))
+    return int(check_scalar(v, "reset_holdoff", integer=True, nonnegative=True))
+
+
 def check_forgetting(v: Any) -> float:
     """Validate a forgetting factor λ ∈ [0.5, 1]."""
     lam = check_scalar(v, "forgetting", positive=True, high=1.0)
@@ -423,6 +460,14 @@ class OnlineNARX:
         Which coefficients are re-estimated (:func:`adapted_terms`); the others are held at
         the model's values. ``"input"`` keeps the output dynamics and adapts the terms that
         read the input (where a drifting gain or hysteresis width shows up).
+    reset_error : float
+        Covariance resetting on a detected change: when ``|e_k| > reset_error`` (output
+        units), ``P ← p0 I`` before the update, at most once every ``reset_holdoff``
+        samples. Default ``inf`` (off). With a threshold above the noise level a step change
+        of the coefficients is tracked in a few regressor dimensions' worth of samples
+        instead of the forgetting memory ``1/(1 − λ)``.
+    reset_holdoff : int, optional
+        Samples between automatic resets (default ``1/(1 − λ)``, 10⁶ for λ = 1).
 
     Attributes
     ----------
@@ -457,6 +502,8 @@ class OnlineNARX:
         trace_max: float | None = None,
         dead_zone: float = 0.0,
         adapt: Any = "all",
+        reset_error: float = math.inf,
+        reset_holdoff: int | None = None,
     ) -> None:
         self.structure = check_structure(model)
         self.adapted_ = adapted_terms(model, adapt)
@@ -468,8 +515,11 @@ class OnlineNARX:
                                                               positive=True)
         )
         self.dead_zone = check_scalar(dead_zone, "dead_zone", nonnegative=True)
+        self.reset_error = check_reset_error(reset_error)
+        self.reset_holdoff = default_holdoff(reset_holdoff, self.forgetting)
         self._params = rls_params(model, self.forgetting, self.trace_max, self.dead_zone,
-                                  self.adapted_)
+                                  self.adapted_, reset_error=self.reset_error,
+                                  reset_holdoff=self.reset_holdoff, p0=self.p0)
         self._rows = n_signal_rows(model.n_inputs)
         self._width = model.start + 1
         self._o = state_offsets(model.n_terms, self._width, self._rows, n)
@@ -511,6 +561,11 @@ class OnlineNARX:
     def n_updates_(self) -> int:
         """Samples at which the estimate was updated."""
         return int(self._state[self._o["scalars"] + S_UPD])
+
+    @property
+    def n_resets_(self) -> int:
+        """Automatic covariance resets so far (``reset_error``)."""
+        return int(self._state[self._o["scalars"] + S_NRESET])
 
     @property
     def last_error_(self) -> float:
@@ -580,7 +635,8 @@ class OnlineNARX:
 
     def __repr__(self) -> str:
         return (f"OnlineNARX(n_terms={self.structure.n_terms}, forgetting={self.forgetting:g}, "
-                f"p0={self.p0:g}, trace_max={self.trace_max:g}, dead_zone={self.dead_zone:g})")
+                f"p0={self.p0:g}, trace_max={self.trace_max:g}, dead_zone={self.dead_zone:g}, "
+                f"reset_error={self.reset_error:g})")
 
 
 def _finite(v: Any, name: str) -> float:
