@@ -72,8 +72,8 @@ __all__ = [
     "adapted_terms",
     "check_forgetting",
     "check_reset_error",
-    "default_holdoff",
     "check_structure",
+    "default_holdoff",
     "rls_fit_kernel",
     "rls_observe",
     "rls_reset_covariance",
@@ -425,7 +425,7 @@ def check_reset_error(v: Any) -> float:
 def default_holdoff(v: Any, forgetting: float) -> int:
     """``reset_holdoff`` or its default, the forgetting memory ``1/(1 − λ)`` samples."""
     if v is None:
-        return 10**6 if forgetting >= 1.0 else int(math.ceil(1.0 / (1.0 - forgetting)))
+        return 10**6 if forgetting >= 1.0 else math.ceil(1.0 / (1.0 - forgetting))
     return int(check_scalar(v, "reset_holdoff", integer=True, nonnegative=True))
 
 
