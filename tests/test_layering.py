@@ -20,6 +20,7 @@ LAYER = {
     "narx.metrics": 1, "narx.interop": 4, "narx.refine": 4,  # metrics: used by control.tf
     "narx.search": 4,
     "analysis": 5, "inverse": 5, "inverse.law": 5, "inverse.kernel": 5, "inverse.compensator": 5,
+    "inverse.invertibility": 5, "inverse.identify": 5,
     "paper_structure": 5, "baselines": 5,
     "control": 1, "closedloop": 6,
     "plotting": 7, "report": 7, "experiments": 7,

@@ -59,6 +59,15 @@ class NotInvertibleError(HystnarxError):
     """The model cannot be solved for the requested input."""
 
 
+class NotInvertibleWarning(UserWarning):
+    """The model's inverse exists but is not usable (unstable, ill-conditioned or saturating).
+
+    Issued by :func:`~hystnarx.inverse.derive_inverse` and
+    :class:`~hystnarx.inverse.InverseCompensator` (``on_not_invertible="warn"``); see
+    :func:`~hystnarx.inverse.invertibility`.
+    """
+
+
 class ConvergenceError(HystnarxError):
     """An iterative solver or optimiser did not converge."""
 

@@ -128,6 +128,7 @@ def _run_analyze(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
            f"area between the branches of H: {_fmt(verdict.bounding_area)}")
     ui.say()
     ui.say(str(verdict.structure))
+    inv = _invertibility(model, args.input, lo, hi, ui)
     if plot is not None:
         ax = verdict.structure.plot(loops=[(verdict.x_sim, verdict.y_sim)],
                                     loop_labels=["slow loading–unloading (free run)"],
@@ -139,5 +140,22 @@ def _run_analyze(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         "clusters": clusters, "equilibria": eq_rows, "stability_interval": intervals,
         "lemma7": {"verdict": verdict.verdict, "reasons": verdict.reasons,
                    "loop_area": verdict.loop_area, "bounding_area": verdict.bounding_area},
+        "invertibility": inv,
         "plot_file": None if plot is None else str(plot),
     }
+
+
+def _invertibility(model: Any, input: int, lo: float, hi: float, ui: _UI) -> dict[str, Any]:
+    """Print the inverse's verdict over the range (issue 13); its JSON summary."""
+    from ..inverse.invertibility import invertibility
+
+    ui.say()
+    if model.n_inputs != 1:
+        ui.say("Invertibility: not analysed (multi-input model)")
+        return {"ok": None, "reasons": ["multi-input model"]}
+    rep = invertibility(model, input=input, x_range=(lo, hi))
+    ui.say(str(rep))
+    return {"ok": rep.ok, "reasons": rep.reasons, "min_gain": rep.min_gain,
+            "max_zero_modulus": rep.max_zero_modulus,
+            "zeros": [[float(z.real), float(z.imag)] for z in rep.zeros],
+            "sign_consistent": rep.sign_consistent}

@@ -6,9 +6,11 @@ import argparse
 from typing import Any
 
 from .. import __version__
+from ..errors import InputError
 from ._base import (
     _UI,
     PROG,
+    CLIError,
     _add_sampling,
     _check_out,
     _check_plot,
@@ -55,7 +57,38 @@ def _configure_identify(p: argparse.ArgumentParser) -> None:
                    help="extended least squares with e[k-1..k-N] noise terms (0: off)")
     p.add_argument("--validate", metavar="DATA2",
                    help="validation file with the same columns: free-run nRMSE (eq. 8)")
+    p.add_argument("--search", action="store_true",
+                   help="automatic structure search (degrees 1..--degree, lags 1..2, sign "
+                        "sets dx, dy, dx+dy, x, none; free-run scoring on the last 30 %%)")
+    p.add_argument("--for-inverse", action="store_true",
+                   help="with --search: only models whose inverse is stable and well "
+                        "conditioned over the input range (identify_for_compensation)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="processes for --search (default: the available cores)")
     p.add_argument("-o", "--out", metavar="MODEL.json", help="write the model here")
+
+
+def _search_model(x: Any, y: Any, args: argparse.Namespace, ui: _UI) -> tuple[Any, str]:
+    """The model of ``--search`` (``--for-inverse``: identify_for_compensation); its table."""
+
+    if args.clusters is not None or args.terms is not None:
+        raise InputError("--search", "searches the structure; drop --clusters/--terms")
+    if x.shape[1] != 1 and args.for_inverse:
+        raise InputError("--for-inverse", "needs a single input")
+    degrees = tuple(range(1, max(1, args.degree) + 1))
+    if args.for_inverse:
+        from ..inverse.identify import identify_for_compensation
+
+        ui.status("searching structures with an invertible model (identify_for_compensation)")
+        cm = identify_for_compensation(x[:, 0], y, degrees=degrees, n_workers=args.workers,
+                                       progress=not ui.quiet)
+        return cm.model, cm.search.table() + "\n\n" + str(cm.report)
+    from ..narx.search import structure_search
+
+    ui.status("searching structures (free-run nRMSE on the last 30 % of the record)")
+    res = structure_search(x, y, degrees=degrees, validation_fraction=0.3,
+                           n_workers=args.workers, progress=not ui.quiet)
+    return res.best_model_, res.table()
 
 
 def _score(model: Any, x: Any, y: Any, what: str, ui: _UI) -> float | None:
@@ -64,9 +97,8 @@ def _score(model: Any, x: Any, y: Any, what: str, ui: _UI) -> float | None:
 
     try:
         return score(model, x, y, mode="free-run")["nrmse"]
-    except DivergenceError as exc:
-        ui.warn(f"free run on the {what} data diverged ({exc})")
-        return None
+    except DivergenceError:
+        return None  # reported by the caller (identify exits 2)
 
 
 @_command(
@@ -99,11 +131,17 @@ def _run_identify(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     if args.terms is not None:
         options["terms"] = _split_list(args.terms, "--terms", sep=";")
     options["selection"] = args.selection or ("none" if explicit else "frols")
-    est = NARXIdentifier(**options)
-    n_cand = len(est.candidate_terms(len(in_names)))
-    ui.status(f"identifying from {record.n_samples} samples of {record.source} "
-              f"({n_cand} candidate terms, selection {options['selection']})")
-    model = est.fit(x, y).model_
+    table = None
+    if args.for_inverse and not args.search:
+        raise InputError("--for-inverse", "is an option of --search")
+    if args.search:
+        model, table = _search_model(x, y, args, ui)
+    else:
+        est = NARXIdentifier(**options)
+        n_cand = len(est.candidate_terms(len(in_names)))
+        ui.status(f"identifying from {record.n_samples} samples of {record.source} "
+                  f"({n_cand} candidate terms, selection {options['selection']})")
+        model = est.fit(x, y).model_
     model.metadata.update({
         "inputs": list(in_names), "output": out_name, "fs": record.fs,
         "source": record.source,
@@ -118,8 +156,16 @@ def _run_identify(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         vrec = _load(args.validate, [*in_names, out_name], args)
         valid_source = vrec.source
         valid = _score(model, _stack(vrec, in_names), vrec.columns[out_name], "validation", ui)
+    own = "validation" if args.validate is not None else "training"
+    if (valid if args.validate is not None else train) is None:
+        raise CLIError(
+            f"the identified model diverges in free run on its {own} data; nothing written "
+            "(try --search, other --signs or fewer lags)")
     if out is not None:
         model.save(out)
+    if table is not None:
+        ui.say(table)
+        ui.say()
     ui.say(model.summary())
     ui.say()
     ui.say(model.equation())

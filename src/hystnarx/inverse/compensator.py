@@ -91,6 +91,20 @@ class InverseCompensator:
     min_step : float
         Relative smallest input increment (× ``max(1, |u_{k−1}|)``) used by the projection
         described under ``sign_mode``.
+    dead_band : float or "auto"
+        The steady inverse (docs/inverse.md, "A steady inverse at constant references"):
+        an input increment ``|u_k − u_{k−1}| ≤ dead_band`` keeps the last direction as
+        ``s_k`` instead of ``sign(0) = 0`` (direction memory, as the play operators of a
+        real actuator do), so at a constant reference the input settles instead of
+        toggling or creeping. ``"auto"``: one step of a 16-bit converter over the actuator
+        range, ``(u_max − u_min)/65536``, when both limits are finite, else 0. Default 0:
+        the exact ``sign(Δx)`` of the model, which the model itself needs to hold a
+        constant output (it creeps); input units.
+    on_not_invertible : {"warn", "raise", "ignore"}
+        What to do when :func:`~hystnarx.inverse.invertibility` gives a negative verdict
+        (over ``[u_min, u_max]`` when both are finite; otherwise only the range-free check
+        of the zero dynamics): warn with :class:`~hystnarx.errors.NotInvertibleWarning`,
+        raise :class:`~hystnarx.errors.NotInvertibleError`, or nothing.
 
     Attributes
     ----------
@@ -100,6 +114,9 @@ class InverseCompensator:
         Per-sample :class:`InverseFlag` bits of the last :meth:`compensate` call.
     last_flag_ : InverseFlag
         Status of the last :meth:`step`.
+    invertibility_ : InvertibilityReport or None
+        The verdict computed at construction (None when not computed: ``"ignore"``, a
+        multi-input model, or infinite limits).
 
     Notes
     -----
@@ -126,8 +143,11 @@ class InverseCompensator:
         u0: float = 0.0,
         min_gain: float = 1e-9,
         min_step: float = 1e-12,
+        dead_band: float | str = 0.0,
+        on_not_invertible: str = "warn",
     ) -> None:
-        self.law_ = derive_inverse(model, input, sign_mode=sign_mode, output_source=output_source)
+        self.law_ = derive_inverse(model, input, sign_mode=sign_mode, output_source=output_source,
+                                   on_not_invertible="ignore")
         self.model = self.law_.model
         self.input = self.law_.input
         self.sign_mode = sign_mode
@@ -142,12 +162,25 @@ class InverseCompensator:
         self.u0 = check_scalar(u0, "u0", low=self.u_min, high=self.u_max)
         self.min_gain = check_scalar(min_gain, "min_gain", nonnegative=True)
         self.min_step = check_scalar(min_step, "min_step", nonnegative=True)
+        finite = math.isfinite(self.u_min) and math.isfinite(self.u_max)
+        if isinstance(dead_band, str):
+            if dead_band != "auto":
+                raise InputError("dead_band", f"must be a number or 'auto', got {dead_band!r}")
+            self.dead_band = (self.u_max - self.u_min) / 65536.0 if finite else 0.0
+        else:
+            self.dead_band = check_scalar(dead_band, "dead_band", nonnegative=True)
+        from .invertibility import check_invertible
+
+        self.invertibility_ = check_invertible(
+            self.model, input=self.input, x_range=(self.u_min, self.u_max),
+            action=on_not_invertible, stacklevel=3)
         settings = {
             "u_min": self.u_min,
             "u_max": self.u_max,
             "min_gain": self.min_gain,
             "rate_limit": math.inf if self.rate_limit is None else self.rate_limit,
             "min_step": self.min_step,
+            "dead_band": self.dead_band,
         }
         self._params, self._rows, self._width = lower(self.law_, settings)
         self._n_other = self.model.n_inputs - 1

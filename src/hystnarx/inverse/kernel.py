@@ -41,8 +41,8 @@ __all__ = ["compensate_kernel", "initial_state", "inverse_step", "law_step", "lo
 # Header of the parameter vector (all float64)
 H_M, H_ROWS, H_W, H_C0, H_NT, H_NF, H_XROW, H_SROW, H_QROW = range(9)
 H_HAS_S, H_HAS_Q, H_MODE, H_SOURCE, H_UMIN, H_UMAX, H_RATE = range(9, 16)
-H_MINGAIN, H_MINSTEP, H_DEG, H_NOTHER, H_SDY, H_SY = range(16, 22)
-HEAD = 22
+H_MINGAIN, H_MINSTEP, H_DEG, H_NOTHER, H_SDY, H_SY, H_BAND = range(16, 23)
+HEAD = 23
 # followed by: pack_terms(known parts) (nt + 1 + 3 nf), coef (nt), px (nt), ps (nt), pq (nt),
 # other input numbers (n_other).
 N_BRANCHES = 9
@@ -73,6 +73,7 @@ def lower(law: InverseLaw, settings: dict[str, float]) -> tuple[np.ndarray, int,
     head[H_DEG], head[H_NOTHER] = law.degree, len(others)
     head[H_SDY] = lay.sign_doutput
     head[H_SY] = lay.sign_output
+    head[H_BAND] = settings.get("dead_band", 0.0)
     f64 = lambda v: np.asarray(v, dtype=np.float64)  # noqa: E731
     params = np.concatenate(
         [
@@ -126,8 +127,17 @@ def _poly(a, d, x):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _true_residual(K, px, ps, pq, r_next, x, x_prev, first):  # pragma: no cover - compiled
-    s = 0.0 if first else sign(x - x_prev)
+def _eff_sign(x, x_prev, band, s_prev):  # pragma: no cover - compiled
+    """Increment sign with direction memory: inside the dead band the last direction holds."""
+    d = x - x_prev
+    if band > 0.0 and abs(d) <= band:
+        return s_prev
+    return sign(d)
+
+
+@njit(cache=True)
+def _true_residual(K, px, ps, pq, r_next, x, x_prev, first, band, s_prev):  # pragma: no cover
+    s = 0.0 if first else _eff_sign(x, x_prev, band, s_prev)
     q = sign(x)
     acc = -r_next
     for t in range(K.shape[0]):
@@ -136,8 +146,8 @@ def _true_residual(K, px, ps, pq, r_next, x, x_prev, first):  # pragma: no cover
 
 
 @njit(cache=True)
-def _consistent(x, s, q, x_prev, check_s, check_q):  # pragma: no cover - compiled
-    if check_s and sign(x - x_prev) != s:
+def _consistent(x, s, q, x_prev, check_s, check_q, band, s_prev):  # pragma: no cover
+    if check_s and _eff_sign(x, x_prev, band, s_prev) != s:
         return False
     if check_q and sign(x) != q:
         return False
@@ -146,7 +156,7 @@ def _consistent(x, s, q, x_prev, check_s, check_q):  # pragma: no cover - compil
 
 @njit(cache=True)
 def _solve_branch(
-    a, deg, lo, hi, x_prev, s, q, check_s, check_q, prefer, min_gain
+    a, deg, lo, hi, x_prev, s, q, check_s, check_q, prefer, min_gain, band, s_prev
 ):  # pragma: no cover - compiled
     """Solve ``Σ a_p x^p = 0`` on ``[lo, hi]``; return (x, status).
 
@@ -211,7 +221,9 @@ def _solve_branch(
         x = roots[i]
         if not (lo <= x <= hi):
             continue
-        rank = 0 if (not prefer or _consistent(x, s, q, x_prev, check_s, check_q)) else 1
+        rank = 0 if (
+            not prefer or _consistent(x, s, q, x_prev, check_s, check_q, band, s_prev)
+        ) else 1
         dist = abs(x - x_prev)
         if rank < best_rank or (rank == best_rank and dist < best_dist):
             best, best_rank, best_dist = x, rank, dist
@@ -264,6 +276,7 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
     n_other = int(params[H_NOTHER])
     sdy = int(params[H_SDY])
     sy = int(params[H_SY])
+    band = params[H_BAND]
     table = unpack_terms(params, HEAD, nt, nf)
     o_cf = HEAD + nt + 1 + 3 * nf
     o_px = o_cf + nt
@@ -326,7 +339,7 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
     # branches of (s, q): +1, -1, 0 in consistent mode, the previous sign otherwise
     n_s = 3 if (has_s and not first and consistent_mode) else 1
     n_q = 3 if (has_q and consistent_mode) else 1
-    s_prev = state[(c0 - 1) * n_rows + srow] if (has_s and not first) else 0.0
+    s_prev = state[(c0 - 1) * n_rows + srow] if not first else 0.0
     q_prev = state[(c0 - 1) * n_rows + qrow] if has_q else 0.0
     nb = n_s * n_q
     a = state[oa : oa + deg + 1]
@@ -345,7 +358,8 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
                 )
             a[0] -= r_next
             x, st = _solve_branch(
-                a, deg, lo, hi, x_prev, s, q, check_s, has_q, consistent_mode, min_gain
+                a, deg, lo, hi, x_prev, s, q, check_s, has_q, consistent_mode, min_gain,
+                band, s_prev,
             )
             state[ob + b] = x
             state[ob + 9 + b] = st
@@ -368,14 +382,18 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
             flag = 1
         elif bst[0] == 2:
             flag = 2
-        if bst[0] != 1 and not _consistent(x, bs[0], bq[0], x_prev, check_s, has_q):
+        if bst[0] != 1 and not _consistent(
+            x, bs[0], bq[0], x_prev, check_s, has_q, band, s_prev
+        ):
             flag |= 4
     else:
         found = False
         best = 0.0
         best_dist = np.inf
         for i in range(nb):
-            if bst[i] == 0 and _consistent(bx[i], bs[i], bq[i], x_prev, check_s, has_q):
+            if bst[i] == 0 and _consistent(
+                bx[i], bs[i], bq[i], x_prev, check_s, has_q, band, s_prev
+            ):
                 d = abs(bx[i] - x_prev)
                 if d < best_dist:
                     best, best_dist, found = bx[i], d, True
@@ -387,7 +405,7 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
             all_guarded = True
             hold = min(max(x_prev, lo), hi)
             x = hold
-            best_res = _true_residual(K, px, ps, pq, r_next, hold, x_prev, first)
+            best_res = _true_residual(K, px, ps, pq, r_next, hold, x_prev, first, band, s_prev)
             best_dist = abs(hold - x_prev)
             chosen = -1  # -1: the held input; else 2 * branch + variant
             step = min_step * max(1.0, abs(x_prev))
@@ -399,10 +417,20 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
                     xc = bx[i]
                     if variant == 1:
                         if check_s:
+                            # the side where the effective sign is bs[i]; inside the dead
+                            # band the last direction s_prev holds
                             if bs[i] > 0.0:
-                                xc = max(xc, x_prev + step)
+                                if band > 0.0 and s_prev > 0.0:
+                                    xc = max(xc, x_prev - band)
+                                else:
+                                    xc = max(xc, x_prev + band + step)
                             elif bs[i] < 0.0:
-                                xc = min(xc, x_prev - step)
+                                if band > 0.0 and s_prev < 0.0:
+                                    xc = min(xc, x_prev + band)
+                                else:
+                                    xc = min(xc, x_prev - band - step)
+                            elif band > 0.0 and s_prev == 0.0:
+                                xc = min(max(xc, x_prev - band), x_prev + band)
                             else:
                                 xc = x_prev
                         if has_q:
@@ -413,7 +441,9 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
                             else:
                                 xc = 0.0
                         xc = min(max(xc, lo), hi)
-                    res = _true_residual(K, px, ps, pq, r_next, xc, x_prev, first)
+                    res = _true_residual(
+                        K, px, ps, pq, r_next, xc, x_prev, first, band, s_prev
+                    )
                     d = abs(xc - x_prev)
                     if res < best_res or (res == best_res and d < best_dist):
                         x, best_res, best_dist = xc, res, d
@@ -424,11 +454,13 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
                 i = chosen // 2
                 if bst[i] == 2:
                     flag = 2  # the branch had no root in the admissible range
-                if chosen % 2 == 1 or not _consistent(x, bs[i], bq[i], x_prev, check_s, has_q):
+                if chosen % 2 == 1 or not _consistent(
+                    x, bs[i], bq[i], x_prev, check_s, has_q, band, s_prev
+                ):
                     flag |= 4  # a projection (or an inconsistent raw solution) was applied
     # commit the applied input to the history
     state[c0 * n_rows + xrow] = x
-    state[c0 * n_rows + srow] = 0.0 if first else sign(x - x_prev)
+    state[c0 * n_rows + srow] = 0.0 if first else _eff_sign(x, x_prev, band, s_prev)
     state[c0 * n_rows + qrow] = sign(x)
     state[nH] = 0.0
     state[nH + 1] = flag

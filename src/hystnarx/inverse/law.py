@@ -236,6 +236,7 @@ def derive_inverse(
     *,
     sign_mode: str = "consistent",
     output_source: str = "reference",
+    on_not_invertible: str = "warn",
 ) -> InverseLaw:
     """Derive the analytical inverse of ``model`` for one input (§III-C, eq. 9, 12, 16).
 
@@ -254,6 +255,13 @@ def derive_inverse(
         Where output values at samples ``≤ k`` come from: the reference (the paper's
         anticipatory scheme) or the plant's measured output. Samples after ``k`` always come
         from the reference.
+    on_not_invertible : {"warn", "raise", "ignore"}
+        When the law's zero dynamics are unstable (a model linear in the input whose input
+        polynomial has a zero with ``|z| ≥ 1``, see :func:`~hystnarx.inverse.invertibility`):
+        warn with :class:`~hystnarx.errors.NotInvertibleWarning`, raise
+        :class:`NotInvertibleError`, or nothing. (The range-dependent checks need an input
+        range: :func:`~hystnarx.inverse.invertibility`, or
+        :class:`InverseCompensator` with finite limits.)
 
     Returns
     -------
@@ -311,4 +319,10 @@ def derive_inverse(
             f"x{number} enters the model at its smallest lag {lead} only through a sign "
             f"(sign(dx{number}) or sign(x{number})); its value cannot be solved for"
         )
-    return InverseLaw(proc, number, lead, tuple(law_terms), degree, sign_mode, output_source)
+    law = InverseLaw(proc, number, lead, tuple(law_terms), degree, sign_mode, output_source)
+    if on_not_invertible != "ignore":
+        from .invertibility import check_invertible
+
+        check_invertible(proc, input=number, x_range=None, action=on_not_invertible,
+                         stacklevel=3)
+    return law

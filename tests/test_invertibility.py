@@ -1,0 +1,150 @@
+"""Invertibility analysis, the not-invertible warning and the steady (dead-band) inverse."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import hystnarx as hx
+from hystnarx.errors import InputError, NotInvertibleError, NotInvertibleWarning
+from hystnarx.inverse import InverseCompensator, derive_inverse, invertibility
+from hystnarx.narx.model import PolynomialNARX, paper_model
+
+
+def nonminimum_phase_model() -> PolynomialNARX:
+    """Degree 1, input lags 1–3, input polynomial 0.1 (z + 2.73)(z − 0.2)."""
+    b = 0.1 * np.poly([-2.73, 0.2])
+    return PolynomialNARX(["y[k-1]", "x1[k-1]", "x1[k-2]", "x1[k-3]"], [0.8, *b])
+
+
+def ccw_model() -> PolynomialNARX:
+    m = paper_model()
+    return PolynomialNARX(m.terms, m.coefficients * np.array([1, 1, -1, 1, 1, 1]))
+
+
+def test_zero_at_minus_2_73_gives_negative_verdict_and_warning():
+    m = nonminimum_phase_model()
+    rep = invertibility(m, x_range=(-5.0, 5.0))
+    assert not rep.ok
+    assert rep.linear_in_input
+    assert np.min(np.abs(rep.zeros - (-2.73))) < 1e-9
+    assert rep.max_zero_modulus == pytest.approx(2.73)
+    assert "unstable zero dynamics" in rep.reasons[0]
+    assert "NOT USABLE" in str(rep) and "-2.73" in str(rep)
+    assert rep.short.startswith("no (zeros")
+    with pytest.warns(NotInvertibleWarning, match=r"-2\.73"):
+        derive_inverse(m)
+    with pytest.warns(NotInvertibleWarning, match="unstable zero dynamics"):
+        InverseCompensator(m, u_min=-5.0, u_max=5.0)
+    with pytest.raises(NotInvertibleError, match=r"-2\.73"):
+        InverseCompensator(m, on_not_invertible="raise")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        InverseCompensator(m, on_not_invertible="ignore")
+        derive_inverse(m, on_not_invertible="ignore")
+    with pytest.raises(InputError, match="on_not_invertible"):
+        InverseCompensator(m, on_not_invertible="loud")
+
+
+def test_mirrored_zero_is_minimum_phase_and_accepted():
+    b = 0.1 * np.poly([-1 / 2.73, 0.2])
+    m = PolynomialNARX(["y[k-1]", "x1[k-1]", "x1[k-2]", "x1[k-3]"], [0.8, *b])
+    rep = invertibility(m, x_range=(-5.0, 5.0))
+    assert rep.ok, str(rep)
+    assert rep.max_zero_modulus == pytest.approx(1 / 2.73)
+    assert rep.tracking_nrmse < 1e-9
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NotInvertibleWarning)
+        InverseCompensator(m, u_min=-5.0, u_max=5.0)
+
+
+def test_zero_verdict_matches_roots_on_random_linear_models():
+    rng = np.random.default_rng(13)
+    for _ in range(25):
+        b = rng.uniform(-1.0, 1.0, 3)
+        b[0] = np.sign(b[0]) * max(abs(b[0]), 0.05)
+        m = PolynomialNARX(["y[k-1]", "x1[k-1]", "x1[k-2]", "x1[k-3]"], [0.5, *b])
+        rep = invertibility(m, x_range=(-1.0, 1.0), n_samples=600)
+        expected = np.max(np.abs(np.roots(b)))
+        assert rep.max_zero_modulus == pytest.approx(expected, rel=1e-9)
+        if expected >= 1.0:
+            assert not rep.ok
+            assert any("unstable zero" in r for r in rep.reasons)
+
+
+def test_nonlinear_input_is_linearised_along_the_trajectory():
+    # input multiplied by the output: the local gain b1(k) = 0.3 + 0.2 y[k-1]
+    m = PolynomialNARX(["y[k-1]", "x1[k-1]", "x1[k-1]*y[k-1]"], [0.5, 0.3, 0.05])
+    rep = invertibility(m, x_range=(-1.0, 1.0))
+    assert not rep.linear_in_input
+    assert rep.ok, str(rep)
+    assert 0.0 < rep.min_gain < 0.3
+    # a gain that changes sign over the range: a fold, no continuous inverse
+    fold = PolynomialNARX(["y[k-1]", "x1[k-1]", "x1[k-1]^2"], [0.5, 0.1, 0.5])
+    rep = invertibility(fold, x_range=(-1.0, 1.0))
+    assert rep.gain_sign_changes and not rep.ok
+
+
+def test_paper_models_are_invertible_on_reachable_references():
+    for m in (paper_model(), ccw_model()):
+        rep = invertibility(m, x_range=(-5.0, 5.0))
+        assert rep.ok, str(rep)
+        assert rep.sign_consistent and rep.lead == 1
+
+
+def test_bad_arguments():
+    with pytest.raises(InputError, match="x_range"):
+        invertibility(paper_model())
+    with pytest.raises(InputError, match="x_range"):
+        invertibility(paper_model(), x_range=(1.0, -1.0))
+    rep = invertibility(PolynomialNARX(["y[k-1]", "sign(dx1[k-1])"], [0.5, 1.0]),
+                        x_range=(-1.0, 1.0))
+    assert not rep.ok and rep.reasons[0].startswith("no inverse")
+
+
+def test_top_level_exports():
+    assert hx.invertibility is invertibility
+    assert hx.identify_for_compensation is hx.inverse.identify_for_compensation
+
+
+# ----------------------------------------------------------------- steady inverse
+
+
+def _sine(n=1600, amp=0.5):
+    return amp * np.sin(2 * np.pi * np.arange(n) / 400)
+
+
+def test_dead_band_keeps_exactness_when_increments_exceed_the_band():
+    m = ccw_model()
+    r = _sine()
+    exact = InverseCompensator(m, u_min=-6.0, u_max=6.0)
+    band = InverseCompensator(m, u_min=-6.0, u_max=6.0, dead_band="auto")
+    assert band.dead_band == pytest.approx(12.0 / 65536)
+    u0, u1 = exact.compensate(r), band.compensate(r)
+    steps = np.abs(np.diff(u0))
+    moving = steps > band.dead_band
+    first_small = int(np.argmin(moving)) if not moving.all() else u0.size - 1
+    # bit for bit identical up to the first increment inside the band
+    assert first_small > 50
+    np.testing.assert_array_equal(u0[: first_small + 1], u1[: first_small + 1])
+
+
+def test_dead_band_settles_at_a_constant_reference_on_the_model():
+    m = ccw_model()
+    r = np.concatenate([np.linspace(0.0, 0.3, 200), np.full(600, 0.3)])
+    steady = InverseCompensator(m, u_min=-6.0, u_max=6.0, dead_band="auto")
+    u = steady.compensate(r)
+    tail = u[400:]
+    assert np.ptp(tail) <= steady.dead_band  # settled: within one 16-bit step
+    exact = InverseCompensator(m, u_min=-6.0, u_max=6.0).compensate(r)
+    assert np.ptp(exact[400:]) > np.ptp(tail)  # the exact mode creeps to hold the output
+
+
+def test_dead_band_validation():
+    with pytest.raises(InputError, match="dead_band"):
+        InverseCompensator(paper_model(), dead_band=-1.0)
+    with pytest.raises(InputError, match="dead_band"):
+        InverseCompensator(paper_model(), dead_band="daq")
+    assert InverseCompensator(paper_model(), dead_band="auto").dead_band == 0.0  # no limits
