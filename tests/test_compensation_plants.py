@@ -1,0 +1,178 @@
+"""identify_for_compensation on the zoo plants: open-loop tracking against the best static
+linear inverse, and a steady inverse at constant references (open and closed loop).
+
+Same settings for every plant (no plant-specific tuning). The fast versions use a reduced
+grid (identical for all plants); the slow ones the defaults of identify_for_compensation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.optimize
+
+from hystnarx.closedloop import closed_loop
+from hystnarx.control.pid import PID
+from hystnarx.inverse import InverseCompensator, InverseFlag, identify_for_compensation
+from hystnarx.plants import DAQ, make_plant
+from hystnarx.signals import filtered_noise, multisine, sine
+
+PLANTS = ("prandtl-ishlinskii", "bouc-wen-actuator", "backlash")
+FAST = {"degrees": (1,), "lags": (2,), "sign_sets": (("dx", "dy"), ("dy",), ("dx",))}
+
+
+def _data(plant, duration, seed=1):
+    lo, hi = plant.input_range
+    u = filtered_noise(fs=plant.fs, duration=duration, rms=(hi - lo) / 6,
+                       mean=(hi + lo) / 2, seed=seed)
+    u = np.clip(u, lo, hi)
+    return u, plant.simulate(u)[: u.size]
+
+
+def _references(plant, duration=10.0):
+    """Sine and multi-sine inside 70 % of the reachable output range (not identification)."""
+    ylo, yhi = plant.output_range
+    mid, half = 0.5 * (ylo + yhi), 0.5 * (yhi - ylo)
+    return {
+        "sine": sine(fs=plant.fs, duration=duration, frequency=0.5, amplitude=0.7 * half,
+                     offset=mid),
+        "multisine": multisine(fs=plant.fs, duration=duration, frequencies=[0.3, 0.7, 1.3],
+                               amplitudes=[0.35 * half, 0.2 * half, 0.12 * half], offset=mid),
+    }
+
+
+def _rmse(plant, u, r):
+    y = plant.simulate(u)[: r.size]
+    skip = r.size // 5
+    return float(np.sqrt(np.mean((y[skip:] - r[skip:]) ** 2)))
+
+
+def best_linear_rmse(plant, u_id, y_id, r):
+    """Tracking RMSE of the best static linear inverse u = (r − c)/g for this reference.
+
+    (g, c) start from the least-squares line through the identification data and are then
+    optimised on the reference's own tracking RMSE (an oracle: the strongest such baseline).
+    """
+    lo, hi = plant.input_range
+    g0, c0 = np.polyfit(u_id, y_id, 1)
+
+    def cost(p):
+        g, c = p
+        if abs(g) < 1e-9:
+            return 1e9
+        return _rmse(plant, np.clip((r - c) / g, lo, hi), r)
+
+    res = scipy.optimize.minimize(cost, [g0, c0], method="Nelder-Mead",
+                                  options={"xatol": 1e-6, "fatol": 1e-9, "maxiter": 400})
+    return min(float(res.fun), cost([g0, c0]))
+
+
+def _compensated_rmse(cm, plant, r):
+    lo, hi = plant.input_range
+    comp = InverseCompensator(cm.model, u_min=lo, u_max=hi, u0=float(np.clip(r[0], lo, hi)))
+    u = comp.compensate(r)
+    assert np.all(np.isfinite(u))
+    # a stable inverse: it does not ride the actuator limits
+    at_limit = np.mean((u <= lo) | (u >= hi))
+    assert at_limit < 0.02
+    assert np.mean((comp.flags_ & InverseFlag.CLIPPED) != 0) < 0.02
+    return _rmse(plant, u, r)
+
+
+def _check_plant(name, duration, options, expect_3x):
+    plant = make_plant(name)
+    u, y = _data(plant, duration)
+    cm = identify_for_compensation(u, y, input_range=plant.input_range, seed=0, n_workers=1,
+                                   **options)
+    assert cm.report.ok, str(cm.report)
+    assert cm.delay >= 1
+    assert "invertible" in cm.search.table()
+    ratios = {}
+    for rname, r in _references(plant).items():
+        ratios[rname] = best_linear_rmse(plant, u, y, r) / _compensated_rmse(cm, plant, r)
+    if expect_3x:
+        assert min(ratios.values()) >= 3.0, ratios
+    return ratios
+
+
+_MISSED = pytest.mark.xfail(
+    strict=True, reason="measured: the chosen invertible model's inverse does not reach 3x over "
+    "the best static linear inverse on this plant (docs/inverse.md, 'Identification for "
+    "compensation')")
+CASES = [pytest.param("prandtl-ishlinskii", marks=_MISSED),
+         pytest.param("bouc-wen-actuator", marks=_MISSED), "backlash"]
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_fast_identify_for_compensation_beats_linear_inverse_3x(name):
+    _check_plant(name, 8.0, FAST, expect_3x=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", CASES)
+def test_identify_for_compensation_defaults_beat_linear_inverse_3x(name):
+    _check_plant(name, 20.0, {}, expect_3x=True)
+
+
+# ----------------------------------------------------------------- steady inverse
+
+
+def _held_reference(plant, n_ramp, n_hold):
+    ylo, yhi = plant.output_range
+    level = ylo + 0.6 * (yhi - ylo)
+    start = 0.5 * (ylo + yhi)
+    return np.concatenate([np.linspace(start, level, n_ramp), np.full(n_hold, level)])
+
+
+_TOGGLES = pytest.mark.xfail(
+    strict=True, reason="measured: the identified model has a past sign(dx1[k-2]) term whose "
+    "feedback makes the law toggle by far more than the dead band at a constant reference "
+    "(docs/inverse.md, 'A steady inverse')")
+
+
+@pytest.mark.parametrize("name", ["prandtl-ishlinskii",
+                                  pytest.param("bouc-wen-actuator", marks=_TOGGLES)])
+def test_steady_inverse_at_constant_reference(name):
+    plant = make_plant(name)
+    u, y = _data(plant, 8.0)
+    cm = identify_for_compensation(u, y, input_range=plant.input_range, seed=0, n_workers=1,
+                                   **FAST)
+    lo, hi = plant.input_range
+    lsb_u = (hi - lo) / 65536
+    n = int(plant.fs)
+    r = _held_reference(plant, n, 3 * n)
+    comp = InverseCompensator(cm.model, u_min=lo, u_max=hi, u0=(lo + hi) / 2,
+                              dead_band="auto")
+    uc = comp.compensate(r)
+    settled = uc[2 * n:]
+    assert np.max(np.abs(np.diff(settled))) <= lsb_u
+    assert np.ptp(settled) <= lsb_u
+    exact = InverseCompensator(cm.model, u_min=lo, u_max=hi, u0=(lo + hi) / 2).compensate(r)
+    print("exact mode, largest settled step:", np.max(np.abs(np.diff(exact[2 * n:]))))
+
+
+
+@pytest.mark.xfail(strict=True, reason="measured: with an integrating PID the loop hunts "
+                   "(about 30 LSB peak to peak on Prandtl-Ishlinskii) around the dead band "
+                   "(docs/inverse.md, 'A steady inverse')")
+@pytest.mark.parametrize("name", ["prandtl-ishlinskii", "bouc-wen-actuator"])
+def test_closed_loop_ripple_at_constant_reference_below_2_lsb(name):
+    plant = make_plant(name)
+    u, y = _data(plant, 8.0)
+    cm = identify_for_compensation(u, y, input_range=plant.input_range, seed=0, n_workers=1,
+                                   **FAST)
+    lo, hi = plant.input_range
+    n = int(plant.fs)
+    r = _held_reference(plant, n, 3 * n)
+    # closed loop through a 16-bit DAQ with a slow PI controller on the compensated plant
+    ylo, yhi = plant.output_range
+    pad = 0.2 * (yhi - ylo)
+    daq = DAQ(make_plant(name), input_range=(lo, hi), output_range=(ylo - pad, yhi + pad),
+              seed=3)
+    lsb_y = (yhi - ylo + 2 * pad) / 65536
+    comp = InverseCompensator(cm.model, u_min=lo, u_max=hi, dead_band="auto")
+    pid = PID(0.0, 0.5 * plant.fs / 50.0, dt=1.0 / plant.fs)
+    res = closed_loop(daq, r, pid=pid, compensator=comp, u_min=lo, u_max=hi)
+    tail = res.y[3 * n:]
+    print("closed-loop ripple / LSB:", np.ptp(tail) / lsb_y)
+    assert np.ptp(tail) < 2 * lsb_y, (np.ptp(tail), lsb_y)
