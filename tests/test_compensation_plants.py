@@ -124,14 +124,7 @@ def _held_reference(plant, n_ramp, n_hold):
     return np.concatenate([np.linspace(start, level, n_ramp), np.full(n_hold, level)])
 
 
-_TOGGLES = pytest.mark.xfail(
-    strict=True, reason="measured: the identified model has a past sign(dx1[k-2]) term whose "
-    "feedback makes the law toggle by far more than the dead band at a constant reference "
-    "(docs/inverse.md, 'A steady inverse')")
-
-
-@pytest.mark.parametrize("name", ["prandtl-ishlinskii",
-                                  pytest.param("bouc-wen-actuator", marks=_TOGGLES)])
+@pytest.mark.parametrize("name", ["prandtl-ishlinskii", "bouc-wen-actuator"])
 def test_steady_inverse_at_constant_reference(name):
     plant = make_plant(name)
     u, y = _data(plant, 8.0)

@@ -11,7 +11,7 @@
 
 from .compensator import CompiledInverse, InverseCompensator, InverseFlag
 from .identify import CompensationModel, identify_for_compensation
-from .invertibility import InvertibilityReport, invertibility
+from .invertibility import InvertibilityReport, invertibility, invertibility_accept
 from .kernel import inverse_step
 from .law import OUTPUT_SOURCES, SIGN_MODES, InverseLaw, LawTerm, derive_inverse
 
@@ -29,4 +29,5 @@ __all__ = [
     "identify_for_compensation",
     "inverse_step",
     "invertibility",
+    "invertibility_accept",
 ]

@@ -23,7 +23,7 @@ from .._validation import as_signal, check_scalar
 from ..errors import InputError
 from ..narx.model import PolynomialNARX
 from ..narx.search import SIGN_SETS, SearchResult, estimate_input_delay, structure_search
-from .invertibility import InvertibilityReport, invertibility
+from .invertibility import InvertibilityReport, invertibility, invertibility_accept
 
 __all__ = ["CompensationModel", "identify_for_compensation", "paper_structure_terms"]
 
@@ -142,10 +142,7 @@ def identify_for_compensation(
     delay = max(1, estimate_input_delay(ua[:cut], ya[:cut]))
     excitation = np.clip(ua[: min(cut, _CHECK_SAMPLES)], lo, hi)
 
-    def accept(model: PolynomialNARX, row: dict) -> dict:
-        rep = invertibility(model, x_range=(lo, hi), excitation=excitation)
-        return {"invertible": rep.short, "accept": rep.ok}
-
+    accept = invertibility_accept((lo, hi), excitation=excitation)
     res = structure_search(
         ua, ya, degrees=degrees, y_lags=lags, x_lags=lags, sign_sets=sign_sets,
         criteria=("aic",), term_sets={"paper eq. 13 structure": paper_structure_terms(delay)},

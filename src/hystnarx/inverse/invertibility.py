@@ -23,7 +23,10 @@ formally when the input enters the model, but it is *usable* only when
    reference, input bounded by ``x_range``) is applied to the model itself on a reachable
    reference (the model's free-run response to a smooth input spanning ``x_range``); its
    output must track the reference, and its input must stay inside the range without
-   saturating.
+   saturating;
+5. the **steady inverse settles**: with the dead band of one 16-bit step of ``x_range``
+   (docs/inverse.md, "A steady inverse") and the reference then held at its last value, the
+   input stops moving (a past ``sign(Δx)`` term can make the law toggle by far more).
 
 :func:`invertibility` returns an :class:`InvertibilityReport` with a verdict and its
 reasons, like :func:`~hystnarx.analysis.hysteresis_check`.
@@ -87,6 +90,12 @@ class InvertibilityReport:
         ``L`` of the law (0 when the law could not be derived).
     x_range, y_range : (float, float)
         The input range analysed and the output range of the check's reference.
+    steady : bool
+        Whether the steady inverse (``dead_band`` = one 16-bit step of ``x_range``) settles
+        when the check's reference is then held constant: its largest input step over the
+        second half of the hold is at most the band.
+    steady_step : float
+        That largest input step (input units).
     """
 
     ok: bool
@@ -103,6 +112,8 @@ class InvertibilityReport:
     lead: int
     x_range: tuple[float, float]
     y_range: tuple[float, float]
+    steady: bool = False
+    steady_step: float = math.inf
 
     @property
     def summary(self) -> str:
@@ -121,6 +132,7 @@ class InvertibilityReport:
                           ("unstable zero", f"zeros |z|={self.max_zero_modulus:.3g}"),
                           ("changes sign", "fold"), ("vanishes", "zero gain"),
                           ("sign-consistent", "inconsistent"), ("saturates", "saturates"),
+                          ("does not settle", "toggles"),
                           ("misses", "tracking")):
             if key in first:
                 return f"no ({word})"
@@ -379,10 +391,50 @@ def invertibility(
         notes.append(
             f"simulated check: tracking error {track:.2e} × std, {100 * frac_inc:.1f} % "
             f"inconsistent, {100 * frac_clip:.1f} % clipped, over x in [{lo:g}, {hi:g}]")
+    # 5. a constant reference after the moving one: the steady inverse must settle
+    band = (hi - lo) / 65536.0
+    hold = max(200, r.shape[0] // 5)
+    r_hold = np.concatenate([r, np.full(hold, r[-1])])
+    steady_comp = InverseCompensator(proc, input=number, sign_mode="consistent", u_min=lo,
+                                     u_max=hi, u0=float(exc[0]), on_not_invertible="ignore",
+                                     dead_band=band)
+    u_hold = steady_comp.compensate(r_hold)[-(hold // 2):]
+    steady_step = float(np.max(np.abs(np.diff(u_hold))))
+    steady = steady_step <= band
+    if not steady:
+        failures.append(
+            f"the steady inverse does not settle at a constant reference (input steps of "
+            f"{steady_step:.3g} > one 16-bit step {band:.3g} after {hold // 2} samples)")
+    else:
+        notes.append(f"steady at a constant reference (input steps ≤ {steady_step:.2g})")
     ok = not failures
     return InvertibilityReport(ok, failures + notes, zeros, zmax, linear, min_gain,
                                sign_change, consistent, frac_inc, frac_clip, track, L,
-                               (lo, hi), yr)
+                               (lo, hi), yr, steady, steady_step)
+
+
+def invertibility_accept(
+    x_range: tuple[float, float], *, reject: bool = True, **options: Any
+) -> Any:
+    """An ``accept`` hook for :func:`~hystnarx.narx.search.structure_search`.
+
+    It adds an ``invertible`` column (``"yes"`` / ``"no (<what failed>)"``, from
+    :attr:`InvertibilityReport.short`) to the search table and, with ``reject=True``, makes
+    the models with a negative verdict ineligible. ``options`` go to :func:`invertibility`
+    (e.g. ``excitation=``).
+
+    Examples
+    --------
+    >>> res = structure_search(u, y, accept=invertibility_accept((-5, 5)))  # doctest: +SKIP
+    >>> print(res.table())                                                  # doctest: +SKIP
+    """
+    lo, hi = (float(v) for v in x_range)
+
+    def accept(model: PolynomialNARX, row: Any) -> dict[str, Any]:
+        rep = invertibility(model, x_range=(lo, hi), **options)
+        return {"invertible": rep.short, "accept": rep.ok or not reject}
+
+    return accept
 
 
 def _fmt_zero(z: complex) -> str:
