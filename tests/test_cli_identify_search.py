@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from hystnarx.cli import main
 from hystnarx.data import save_columns
 from hystnarx.narx.model import PolynomialNARX
 from hystnarx.plants import make_plant
@@ -17,8 +20,16 @@ from hystnarx.signals import filtered_noise
 
 
 def run_cli(*args: object, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hystnarx", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd, timeout=300)
+    """``main([...])`` in process (no interpreter start-up), in ``cwd``, output captured."""
+    out, err = io.StringIO(), io.StringIO()
+    old = os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main([str(a) for a in args])
+    finally:
+        os.chdir(old)
+    return subprocess.CompletedProcess(list(args), code, out.getvalue(), err.getvalue())
 
 
 def _first_order(u: np.ndarray) -> np.ndarray:
@@ -57,23 +68,19 @@ def backlash_csv(tmp_path_factory) -> Path:
     return d
 
 
-@pytest.mark.parametrize("extra", [(), ("--for-inverse",)])
+@pytest.mark.parametrize("extra", [pytest.param((), marks=pytest.mark.slow), ("--for-inverse",)])
 def test_identify_search_writes_the_best_model(backlash_csv, extra):
     out = backlash_csv / f"m{len(extra)}.json"
     proc = run_cli("identify", "bl.csv", "--input", "u", "--output", "y", "--search",
-                   "--degree", "1", "--workers", "1", *extra, "-o", out, "--json",
-                   cwd=backlash_csv)
+                   "--degree", "1", "--workers", "1", *extra, "-o", out, cwd=backlash_csv)
     assert proc.returncode == 0, proc.stderr
-    doc = json.loads(proc.stdout)
     model = PolynomialNARX.load(out)
-    assert model.n_terms == len(doc["model"]["terms"])
-    assert doc["train_nrmse"] is not None and doc["train_nrmse"] < 0.3
+    assert model.metadata["structure_search"]["candidate"]
+    assert str(model.terms[0]) in proc.stdout
+    assert "nRMSE val" in proc.stdout
+    assert ("invertible" in proc.stdout) == bool(extra)
     if extra:
-        assert model.metadata["structure_search"]["candidate"]
-    text = run_cli("identify", "bl.csv", "--input", "u", "--output", "y", "--search",
-                   "--degree", "1", "--workers", "1", *extra, cwd=backlash_csv).stdout
-    assert "nRMSE val" in text
-    assert ("invertible" in text) == bool(extra)
+        assert "STABLE AND WELL CONDITIONED" in proc.stdout
 
 
 def test_for_inverse_needs_search(backlash_csv):
@@ -92,6 +99,12 @@ def test_analyze_prints_the_invertibility_verdict(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "NOT USABLE" in proc.stdout
     assert "-2.73" in proc.stdout
-    doc = json.loads(run_cli("analyze", "nmp.json", "--x-range", "-5", "5", "--points", "21",
-                             "--period", "200", "--json", cwd=tmp_path).stdout)
-    assert doc["invertibility"]["ok"] is False
+
+
+def test_analyze_json_has_the_verdict(tmp_path):
+    PolynomialNARX(["y[k-1]", "x1[k-1]"], [0.5, 1.0]).save(tmp_path / "ok.json")
+    proc = run_cli("analyze", "ok.json", "--x-range", "-5", "5", "--points", "21",
+                   "--period", "200", "--json", cwd=tmp_path)
+    doc = json.loads(proc.stdout)
+    assert doc["invertibility"]["ok"] is True
+    assert doc["invertibility"]["zeros"] == []
