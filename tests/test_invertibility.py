@@ -148,3 +148,26 @@ def test_dead_band_validation():
     with pytest.raises(InputError, match="dead_band"):
         InverseCompensator(paper_model(), dead_band="daq")
     assert InverseCompensator(paper_model(), dead_band="auto").dead_band == 0.0  # no limits
+
+
+def test_dead_band_differs_from_exact_mode_only_by_an_in_band_move():
+    """Over seeded random references (both models, both output sources): the steady mode
+    equals the exact mode bit for bit until it applies an increment inside its band."""
+    from hystnarx.signals import filtered_noise
+
+    rng = np.random.default_rng(7)
+    firsts = []
+    for case in range(20):
+        model = ccw_model() if case % 2 else paper_model()
+        src = "measured" if case % 4 >= 2 else "reference"
+        r = 0.4 * filtered_noise(600, fs=1.0, cutoff=0.02, seed=int(rng.integers(1 << 30)))
+        y = r + 0.01 * rng.standard_normal(r.size) if src == "measured" else None
+        kw = {"u_min": -6.0, "u_max": 6.0, "output_source": src}
+        u0 = InverseCompensator(model, **kw).compensate(r, y=y)
+        u1 = InverseCompensator(model, dead_band="auto", **kw).compensate(r, y=y)
+        differ = np.flatnonzero(u0 != u1)
+        if differ.size:  # the first difference: a move inside the band or onto its edge
+            j = int(differ[0])  # (a projection is band + min_step beyond the last input)
+            assert j > 0 and abs(u1[j] - u1[j - 1]) <= 12.0 / 65536 + 1e-9, (case, j)
+        firsts.append(int(differ[0]) if differ.size else u0.size)
+    assert np.median(firsts) > 20  # identical over the first reversal-free stretch
