@@ -171,3 +171,17 @@ def test_dead_band_differs_from_exact_mode_only_by_an_in_band_move():
             assert j > 0 and abs(u1[j] - u1[j - 1]) <= 12.0 / 65536 + 1e-9, (case, j)
         firsts.append(int(differ[0]) if differ.size else u0.size)
     assert np.median(firsts) > 20  # identical over the first reversal-free stretch
+
+
+def test_a_law_that_only_fails_to_settle_is_reported_not_warned():
+    # eq. 13 without a dead band toggles at constant references; with the band it settles
+    rep = invertibility(paper_model(), x_range=(-10.0, 10.0))
+    assert rep.failures == tuple(r for r in rep.reasons if r in rep.failures)
+    if not rep.steady:
+        assert all("does not settle" in f for f in rep.failures)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NotInvertibleWarning)
+        InverseCompensator(paper_model(), u_min=-10.0, u_max=10.0)
+    assert nonminimum_phase_model() is not None
+    bad = invertibility(nonminimum_phase_model(), x_range=(-5.0, 5.0))
+    assert bad.failures and bad.failures[0] == bad.reasons[0]

@@ -96,6 +96,8 @@ class InvertibilityReport:
         second half of the hold is at most the band.
     steady_step : float
         That largest input step (input units).
+    failures : tuple of str
+        The reasons that failed (the first entries of ``reasons``).
     """
 
     ok: bool
@@ -114,6 +116,7 @@ class InvertibilityReport:
     y_range: tuple[float, float]
     steady: bool = False
     steady_step: float = math.inf
+    failures: tuple[str, ...] = ()
 
     @property
     def summary(self) -> str:
@@ -294,9 +297,11 @@ def invertibility(
     try:
         law = derive_inverse(model, input, sign_mode="consistent", on_not_invertible="ignore")
     except NotInvertibleError as exc_:
-        return InvertibilityReport(False, [f"no inverse: {exc_}"], empty, math.inf, False,
+        why = f"no inverse: {exc_}"
+        return InvertibilityReport(False, [why], empty, math.inf, False,
                                    0.0, False, False, 1.0, 1.0, math.inf, 0, (lo, hi),
-                                   tuple(y_range) if y_range else (math.nan, math.nan))
+                                   tuple(y_range) if y_range else (math.nan, math.nan),
+                                   failures=(why,))
     number, L = law.input, law.lead
     proc = law.model
     if exc is None:
@@ -309,10 +314,11 @@ def invertibility(
     y0 = np.zeros(proc.start)
     r = proc.free_run(exc, y0, on_divergence="flag")
     if proc.last_divergence_ is not None or not np.all(np.isfinite(r)):
+        why = "the model diverges in free run on an input inside x_range"
         return InvertibilityReport(
-            False, ["the model diverges in free run on an input inside x_range"], empty,
+            False, [why], empty,
             math.inf, False, 0.0, False, False, 1.0, 1.0, math.inf, L, (lo, hi),
-            tuple(y_range) if y_range else (math.nan, math.nan))
+            tuple(y_range) if y_range else (math.nan, math.nan), failures=(why,))
     warm = max(proc.start + 1, exc.shape[0] // 10)
     yr = (float(r[warm:].min()), float(r[warm:].max())) if y_range is None else (
         float(y_range[0]), float(y_range[1]))
@@ -410,7 +416,7 @@ def invertibility(
     ok = not failures
     return InvertibilityReport(ok, failures + notes, zeros, zmax, linear, min_gain,
                                sign_change, consistent, frac_inc, frac_clip, track, L,
-                               (lo, hi), yr, steady, steady_step)
+                               (lo, hi), yr, steady, steady_step, tuple(failures))
 
 
 def invertibility_accept(
@@ -454,7 +460,9 @@ def check_invertible(
     """Warn (``action="warn"``), raise or ignore when the verdict is negative.
 
     Without a finite ``x_range`` only the range-free part is checked: the zeros of a model
-    linear in the input (the structural instability of eq. 16's recursion).
+    linear in the input (the structural instability of eq. 16's recursion). A law whose only
+    failure is check 5 (it does not settle at a constant reference, e.g. eq. 13 without a
+    dead band) is usable on moving references and is not warned about.
     """
     from .._validation import check_choice
 
@@ -464,7 +472,10 @@ def check_invertible(
     finite = x_range is not None and all(math.isfinite(v) for v in x_range)
     if finite:
         rep = invertibility(model, input=input, x_range=x_range)
-        message = None if rep.ok else rep.reasons[0]
+        # a law that only fails to settle at constant references (check 5; eq. 13 itself)
+        # is usable on moving references: reported, not warned about
+        serious = [f for f in rep.failures if "does not settle" not in f]
+        message = serious[0] if serious else None
     else:
         rep = None
         message = _structural_message(model, input)
