@@ -16,6 +16,23 @@ from numpy.typing import ArrayLike
 from .errors import InputError
 
 
+def _as_float_array(x: ArrayLike, name: str) -> np.ndarray:
+    """``x`` as float64; complex data is rejected (never silently truncated to its real part)."""
+    try:
+        raw = np.asarray(x)
+    except (TypeError, ValueError) as exc:
+        raise InputError(name, f"must be numeric ({exc})") from None
+    if np.iscomplexobj(raw):
+        raise InputError(name, "must be real; got a complex array (pass .real explicitly "
+                               "if the imaginary part is noise)")
+    if raw.dtype.kind == "O" and any(isinstance(v, complex) for v in raw.ravel()):
+        raise InputError(name, "must be real; got complex values")
+    try:
+        return np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InputError(name, f"must be numeric ({exc})") from None
+
+
 def as_signal(
     x: ArrayLike, name: str, *, min_length: int = 1, allow_nonfinite: bool = False
 ) -> np.ndarray:
@@ -23,10 +40,7 @@ def as_signal(
 
     A column or row vector (shape ``(N, 1)`` or ``(1, N)``) is flattened.
     """
-    try:
-        arr = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(name, f"must be numeric ({exc})") from None
+    arr = _as_float_array(x, name)
     if arr.ndim == 2 and 1 in arr.shape:
         arr = arr.reshape(-1)
     if arr.ndim == 0:
@@ -52,10 +66,7 @@ def check_finite(arr: np.ndarray, name: str) -> None:
 
 def as_inputs(x: ArrayLike, name: str, *, n_samples: int | None = None) -> np.ndarray:
     """Return inputs as a float64 array of shape ``(N, m)`` (a 1-D input becomes ``m = 1``)."""
-    try:
-        arr = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(name, f"must be numeric ({exc})") from None
+    arr = _as_float_array(x, name)
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2:

@@ -56,6 +56,30 @@ def _limits(u_min: Any, u_max: Any) -> tuple[float, float]:
     return out[0], out[1]
 
 
+# Where a loop stopped: a kernel returns ``_STAGE_CODES * k + stage`` (or -1).
+_PID, _INVERSE, _PLANT, _RANGE = 0, 1, 2, 3
+_STAGE_CODES = 4
+_STAGES = {
+    _PID: ("PID", "its output became non-finite (floating-point overflow)"),
+    _INVERSE: ("inverse compensator", "its output became non-finite"),
+    _PLANT: ("plant", "its output became non-finite"),
+    _RANGE: ("plant", "its output left the admissible range |y| ≤ {limit:g}"),
+}
+
+
+def _divergence(code: int, *, limit: float = math.inf, online: bool = False) -> DivergenceError:
+    """The :class:`DivergenceError` for a kernel's stop code, naming the stage and sample."""
+    sample, stage = divmod(int(code), _STAGE_CODES)
+    name, what = _STAGES[stage]
+    where = "step" if online else "sample"
+    err = DivergenceError(
+        f"closed loop diverged in the {name} at {where} {sample}: {what.format(limit=limit)}",
+        sample=sample,
+        stage=name,
+    )
+    return err
+
+
 _LOOP_KERNELS: dict[tuple[Any, Any, Any], Any] = {}
 
 
@@ -88,12 +112,20 @@ def _loop_kernel_for(plant_step: Any, pid_step: Any, inv_step: Any) -> Any:
         u,
         v,
     ):  # pragma: no cover - compiled
+        # One comparison per stage and sample: ``abs(x) < inf`` is False for NaN and ±inf.
+        # The return value encodes where the loop stopped (see _STAGES): -1 = ran through.
         n = reference.shape[0]
         y[0] = y0
         for k in range(n):
             ym[k] = y[k] + noise[k]
-            v[k] = pid_step(pid_params, pid_state, reference[k], ym[k])
-            uk = inv_step(inv_params, inv_state, v[k], ym[k])
+            vk = pid_step(pid_params, pid_state, reference[k], ym[k])
+            v[k] = vk
+            if not (abs(vk) < np.inf):
+                return _STAGE_CODES * k + _PID
+            uk = inv_step(inv_params, inv_state, vk, ym[k])
+            if not (abs(uk) < np.inf):
+                u[k] = uk
+                return _STAGE_CODES * k + _INVERSE
             if uk > u_max:
                 uk = u_max
             elif uk < u_min:
@@ -103,7 +135,11 @@ def _loop_kernel_for(plant_step: Any, pid_step: Any, inv_step: Any) -> Any:
             if k + 1 < n:
                 y[k + 1] = yn
                 if not (abs(yn) <= limit):
-                    return k + 1
+                    if abs(yn) < np.inf:
+                        return _STAGE_CODES * (k + 1) + _RANGE
+                    return _STAGE_CODES * (k + 1) + _PLANT
+            elif not (abs(yn) < np.inf):
+                return _STAGE_CODES * (k + 1) + _PLANT
         return -1
 
     _LOOP_KERNELS[key] = kernel
@@ -246,7 +282,7 @@ def closed_loop(
         v,
     )
     if bad >= 0:
-        raise DivergenceError(f"closed loop diverged at sample {bad}", sample=int(bad))
+        raise _divergence(bad, limit=float(limit))
     t = np.arange(n) / plant.fs
     return LoopResult(t, r, y, ym, u, v, compensator is not None)
 
@@ -265,13 +301,19 @@ def _controller_step_for(pid_step: Any, inv_step: Any) -> Any:
 
         @njit
         def step(pp, ps, ip, ist, r, y, u_min, u_max):  # pragma: no cover - compiled
+            # Returns (u, stop): stop is -1, or the stage that went non-finite (_STAGES);
+            # a non-finite value is never clamped into a valid-looking input.
             v = pid_step(pp, ps, r, y)
+            if not (abs(v) < np.inf):
+                return np.nan, _PID
             u = inv_step(ip, ist, v, y)
+            if not (abs(u) < np.inf):
+                return np.nan, _INVERSE
             if u > u_max:
-                return u_max
+                return u_max, -1
             if u < u_min:
-                return u_min
-            return u
+                return u_min, -1
+            return u, -1
 
         _CONTROLLER_STEPS[key] = step
     return _CONTROLLER_STEPS[key]
@@ -323,6 +365,7 @@ class LoopController:
         else:
             inv_step, self._ip, self._is = _pass_through, np.zeros(1), np.zeros(1)
         self._step = _controller_step_for(self._pid.step, inv_step)
+        self._k = 0
         self._pp, self._ps = self._pid.params, self._pid.state
 
     def step(self, r: float, y: float) -> float:
@@ -331,4 +374,10 @@ class LoopController:
         y = float(y)
         if not (math.isfinite(r) and math.isfinite(y)):
             raise InputError("r" if not math.isfinite(r) else "y", "must be finite")
-        return self._step(self._pp, self._ps, self._ip, self._is, r, y, self.u_min, self.u_max)
+        u, stop = self._step(self._pp, self._ps, self._ip, self._is, r, y,
+                             self.u_min, self.u_max)
+        k = self._k
+        self._k = k + 1
+        if stop >= 0:
+            raise _divergence(_STAGE_CODES * k + stop, online=True)
+        return u

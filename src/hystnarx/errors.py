@@ -48,10 +48,15 @@ class RankDeficiencyError(HystnarxError):
 
 
 class DivergenceError(HystnarxError, ArithmeticError):
-    """A simulation left the admissible range; ``sample`` is where it happened."""
+    """A simulation left the admissible range; ``sample`` is where it happened.
 
-    def __init__(self, message: str, sample: int):
+    ``stage`` names the block that failed when the simulation is a closed loop
+    (``"PID"``, ``"inverse compensator"`` or ``"plant"``), else ``None``.
+    """
+
+    def __init__(self, message: str, sample: int, stage: str | None = None):
         self.sample = sample
+        self.stage = stage
         super().__init__(message)
 
 

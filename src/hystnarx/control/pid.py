@@ -258,6 +258,9 @@ def default_tracking_gain(kp: float, ki: float, kd: float, dt: float) -> float:
         ti = kp / ki
         td = kd / kp
         tt = math.sqrt(ti * td) if td > 0 else ti
+        # extreme gains: T_t underflows to 0 (or is 0·inf = NaN) -> the bound k_t h = 1
+        if not tt > 0:
+            return 1.0 / dt
         return min(1.0 / tt, 1.0 / dt)
     return 1.0 / dt
 
