@@ -11,7 +11,7 @@ LAYER = {
     "errors": 0, "_validation": 0, "_fileio": 0, "_progress": 0, "_moved": 0, "compiled": 0,
     "execution": 0,
     "signals": 1, "control.tf": 1, "control.pid": 1, "control.tuning": 1,
-    "control.stepinfo": 1, "control.excitation": 1,
+    "control.stepinfo": 1, "control.excitation": 1, "control.verdict": 1,
     "plants": 2, "plants.base": 2, "plants.circuit": 2, "plants.daq": 2, "plants.boucwen": 2,
     "plants.spice": 2, "plants.drift": 2, "plants.lag": 2, "plants._zoo": 2,
     "plants.prandtl_ishlinskii": 2, "plants.boucwen_actuator": 2, "plants.backlash": 2,

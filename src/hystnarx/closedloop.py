@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike
 from ._validation import as_signal, check_scalar, make_rng
 from .control.pid import PID
 from .control.stepinfo import StepInfo, step_info, tracking_error
+from .control.verdict import LoopVerdict, loop_verdict
 from .errors import DivergenceError, InputError
 from .plants.base import Plant
 
@@ -78,6 +79,20 @@ def _divergence(code: int, *, limit: float = math.inf, online: bool = False) -> 
         stage=name,
     )
     return err
+
+
+#: Default divergence limit: this factor times what the loop can reach (closed_loop).
+DIVERGENCE_FACTOR = 1e3
+
+
+def _default_limit(plant: Plant, r: np.ndarray, y0: float) -> float:
+    """``DIVERGENCE_FACTOR × max(max|r|, |y_0|, reachable |y|)``, or 1e9 if that is 0."""
+    scale = max(float(np.max(np.abs(r))), abs(y0))
+    reach = getattr(plant, "output_range", None)
+    if isinstance(reach, tuple) and len(reach) == 2:
+        mags = [abs(float(v)) for v in reach if math.isfinite(float(v))]
+        scale = max([scale, *mags])
+    return DIVERGENCE_FACTOR * scale if scale > 0 else 1e9
 
 
 _LOOP_KERNELS: dict[tuple[Any, Any, Any], Any] = {}
@@ -166,6 +181,10 @@ class LoopResult:
         PID output ``v_k``.
     compensated : bool
         Whether an inverse compensator was in the loop.
+    u_min, u_max : float
+        The actuator limits of the run.
+    noise_rms : float
+        RMS of the measurement noise of the run.
     """
 
     t: np.ndarray
@@ -175,6 +194,26 @@ class LoopResult:
     u: np.ndarray
     v: np.ndarray
     compensated: bool
+    u_min: float = -np.inf
+    u_max: float = np.inf
+    noise_rms: float = 0.0
+
+    def assess(self, **kwargs: Any) -> LoopVerdict:
+        """How the run ended: :func:`~hystnarx.control.verdict.loop_verdict` of its signals.
+
+        Keyword arguments (``window``, ``band``, …) are passed on.
+        """
+        return loop_verdict(self.reference, self.y, self.u, u_min=self.u_min,
+                            u_max=self.u_max, noise_rms=self.noise_rms, **kwargs)
+
+    @property
+    def verdict(self) -> str:
+        """``"settled"``, ``"limit cycle"`` or ``"not settled"`` (:meth:`assess`, defaults).
+
+        A diverging run has no result: :func:`closed_loop` raises
+        :class:`~hystnarx.errors.DivergenceError` (verdict ``"diverged"``).
+        """
+        return self.assess().verdict
 
     def step_info(self, *, start: int = 0, stop: int | None = None, **kwargs: Any) -> StepInfo:
         """:func:`~hystnarx.control.stepinfo.step_info` of the output over ``[start, stop)``.
@@ -201,7 +240,7 @@ def closed_loop(
     seed: int | None = None,
     u_min: float = -np.inf,
     u_max: float = np.inf,
-    limit: float = 1e9,
+    limit: float | None = None,
     u_rest: float = 0.0,
 ) -> LoopResult:
     """Simulate the loop of Fig. 5 over a whole reference (one compiled kernel).
@@ -224,8 +263,11 @@ def closed_loop(
         Seed of the measurement noise.
     u_min, u_max : float
         Actuator limits on the plant input.
-    limit : float
-        Output magnitude counted as divergence (raises :class:`DivergenceError`).
+    limit : float, optional
+        Output magnitude counted as divergence (raises :class:`DivergenceError`). Default
+        relative to what the loop can reach: ``DIVERGENCE_FACTOR`` (1000) times the largest
+        of ``max|r|``, ``|y_0|`` and the plant's reachable output magnitude (its
+        ``output_range``, when the plant has one); 1e9 when all of them are 0.
     u_rest : float
         The plant input that holds the initial state (0 for plants at rest).
 
@@ -239,19 +281,30 @@ def closed_loop(
         Reference non-finite or shorter than 2 samples, ``noise_rms < 0``,
         ``u_min ≥ u_max``, ``limit ≤ 0`` or an invalid ``seed``.
     DivergenceError
-        ``|y_k| > limit`` (or non-finite) at some sample; ``sample`` is that ``k``.
+        A non-finite output of the PID, the inverse compensator or the plant, or
+        ``|y_k| > limit``; ``stage`` names the block (``"PID"``, ``"inverse compensator"``,
+        ``"plant"``) and ``sample`` the ``k``.
+
+    Notes
+    -----
+    Each stage's output is checked once per sample (``abs(x) < inf``), so a NaN is never
+    clamped into a valid-looking input. How a finished run ended (settled, limit cycle, not
+    settled) is :attr:`LoopResult.verdict`.
     """
     r = as_signal(reference, "reference", min_length=2)
     noise_rms = check_scalar(noise_rms, "noise_rms", nonnegative=True)
     u_min, u_max = _limits(u_min, u_max)
-    if (isinstance(limit, bool) or not isinstance(limit, (int, float, np.integer, np.floating))
-            or not limit > 0):
+    if limit is not None and (
+            isinstance(limit, bool)
+            or not isinstance(limit, (int, float, np.integer, np.floating)) or not limit > 0):
         raise InputError("limit", f"must be a number > 0 (inf allowed), got {limit!r}")
     rng = make_rng(seed)  # validates the seed even without noise
     n = r.shape[0]
     noise = rng.standard_normal(n) * noise_rms if noise_rms > 0 else np.zeros(n)
     cp = plant.compiled()
     y0 = float(cp.y0)
+    if limit is None:
+        limit = _default_limit(plant, r, y0)
     first = y0 if compensator is not None else check_scalar(u_rest, "u_rest")
     pid.reset(first, r0=float(r[0]), y0=y0 + float(noise[0]))
     cpid = pid.compiled()
@@ -284,7 +337,8 @@ def closed_loop(
     if bad >= 0:
         raise _divergence(bad, limit=float(limit))
     t = np.arange(n) / plant.fs
-    return LoopResult(t, r, y, ym, u, v, compensator is not None)
+    return LoopResult(t, r, y, ym, u, v, compensator is not None, u_min=float(u_min),
+                      u_max=float(u_max), noise_rms=noise_rms)
 
 
 _CONTROLLER_STEPS: dict[tuple[Any, Any], Any] = {}

@@ -220,6 +220,9 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
            f"(time in {unit})")
     ui.say(f"tracking RMSE {_fmt(track.rmse)}, nRMSE {_fmt(track.nrmse)}, max |error| "
            f"{_fmt(track.max_abs)}")
+    verdict = res.assess()
+    result["verdict"], result["verdict_reason"] = verdict.verdict, verdict.reason
+    ui.say(f"verdict: {verdict.verdict} ({verdict.reason})")
     if kind == "step":
         info = res.step_info()
         result["step_info"] = info.to_dict()
