@@ -58,6 +58,10 @@ from scipy.optimize import brentq
 
 from ._validation import as_signal, check_scalar
 from .errors import InputError
+from .limits import (
+    MAX_RANGE_MAGNITUDE,
+    check_limit,
+)
 from .narx.terms import SIGN_DOUTPUT, Cluster, Kind, Signal, Term
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -112,6 +116,9 @@ def cluster_table(model: PolynomialNARX, *, precision: int = 4, latex: bool = Fa
     ``\\Sigma_{y\\,\\operatorname{sign}(\\Delta y)}`` with ``latex=True``), coefficient,
     member terms.
     """
+    _check_model(model)
+    precision = int(check_scalar(precision, "precision", integer=True, low=0))
+    check_limit(precision, "MAX_PRECISION", "precision", "the precision (digits)")
     members: dict[Cluster, list[Term]] = {}
     for t in model.terms:
         members.setdefault(t.cluster, []).append(t)
@@ -651,6 +658,7 @@ def stability_interval(
         _regime_map(model, r, input)
     lo_s, hi_s = _check_range(search, "search")
     n_scan = int(check_scalar(n_scan, "n_scan", integer=True, low=3))
+    check_limit(n_scan, "MAX_ANALYSIS_POINTS", "n_scan", "the number of scan points")
     exact = cm.n_y <= 1 and all(
         t.y_degree <= 1 and not (t.y_degree and t.sign_y_power) for t in cm.terms
     )
@@ -759,6 +767,10 @@ def _check_range(rng: Any, name: str) -> tuple[float, float]:
     hi = check_scalar(hi, f"{name}[1]")
     if not lo < hi:
         raise InputError(name, f"must satisfy low < high, got ({lo:g}, {hi:g})")
+    if max(abs(lo), abs(hi)) > MAX_RANGE_MAGNITUDE:
+        raise InputError(name, f"({lo:g}, {hi:g}) reaches beyond ±{MAX_RANGE_MAGNITUDE:g}, "
+                               "where the model's polynomial overflows "
+                               "(hystnarx.limits.MAX_RANGE_MAGNITUDE)")
     return lo, hi
 
 
@@ -895,6 +907,7 @@ def _sweep(
     input = _check_input(model, input)
     lo, hi = _check_range(x_range, "x_range")
     n = int(check_scalar(n, "n", integer=True, low=2))
+    check_limit(n, "MAX_ANALYSIS_POINTS", "n", "the number of grid points")
     cm = _compile(model)
     xs = np.linspace(lo, hi, n)
     base = _x_vector(model, lo, input, held)
@@ -1088,10 +1101,12 @@ def hysteresis_check(
     -------
     HysteresisVerdict
     """
-    bs, counts, continuum = _sweep(model, x_range, n, input, held, output_direction)
-    input = bs.input
     period = int(check_scalar(period, "period", integer=True, low=20))
     cycles = int(check_scalar(cycles, "cycles", integer=True, low=2))
+    check_limit(period * cycles, "MAX_PERIOD_SAMPLES", "period",
+                f"the simulated triangle ({cycles} cycles of {period} samples; samples)")
+    bs, counts, continuum = _sweep(model, x_range, n, input, held, output_direction)
+    input = bs.input
     gap_tol = check_scalar(gap_tol, "gap_tol", positive=True)
     lo, hi = float(bs.x[0]), float(bs.x[-1])
     cm = _compile(model)

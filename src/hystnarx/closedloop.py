@@ -81,6 +81,20 @@ def _divergence(code: int, *, limit: float = math.inf, online: bool = False) -> 
     return err
 
 
+def _check_blocks(*, pid: Any, compensator: Any, plant: Any = None) -> None:
+    """``InputError`` naming the argument when a block is not of the right kind."""
+    if plant is not None and not isinstance(plant, Plant):
+        raise InputError("plant", f"must be a Plant (hystnarx.plants), got "
+                                  f"{type(plant).__name__}")
+    if not isinstance(pid, PID):
+        raise InputError("pid", f"must be a PID (hystnarx.control.PID), got "
+                                f"{type(pid).__name__}")
+    if compensator is not None and not (hasattr(compensator, "compiled")
+                                        and hasattr(compensator, "reset")):
+        raise InputError("compensator", f"must be an InverseCompensator, got "
+                                        f"{type(compensator).__name__}")
+
+
 #: Default divergence limit: this factor times what the loop can reach (closed_loop).
 DIVERGENCE_FACTOR = 1e3
 
@@ -291,6 +305,7 @@ def closed_loop(
     clamped into a valid-looking input. How a finished run ended (settled, limit cycle, not
     settled) is :attr:`LoopResult.verdict`.
     """
+    _check_blocks(plant=plant, pid=pid, compensator=compensator)
     r = as_signal(reference, "reference", min_length=2)
     noise_rms = check_scalar(noise_rms, "noise_rms", nonnegative=True)
     u_min, u_max = _limits(u_min, u_max)
@@ -395,6 +410,7 @@ class LoopController:
         u_min: float = -np.inf,
         u_max: float = np.inf,
     ) -> None:
+        _check_blocks(pid=pid, compensator=compensator)
         u_min, u_max = _limits(u_min, u_max)
         self.pid = pid
         self.compensator = compensator

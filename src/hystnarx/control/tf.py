@@ -44,6 +44,7 @@ from numpy.typing import ArrayLike
 from .._fileio import read_json, versioned_payload, write_versioned_json
 from .._validation import as_signal, check_choice, check_same_length, check_scalar
 from ..errors import ConvergenceError, HystnarxError, InputError, ModelFileError
+from ..limits import check_limit
 from ..narx.metrics import nrmse  # eq. 8, one definition for models and TFs
 
 
@@ -826,6 +827,7 @@ def identify_tf(
             raise InputError("order", f"must be (n, m) or 'fopdt', got {order!r}") from None
         if n < 1 or m < 0 or m > n:
             raise InputError("order", f"needs n ≥ 1 and 0 ≤ m ≤ n, got {(n, m)}")
+        check_limit(n, "MAX_TF_ORDER", "order", "the denominator order")
         fopdt = False
     n_par = n + m + 1 + (1 if fopdt else 0)
     if N < 20 * n_par:
@@ -840,6 +842,8 @@ def identify_tf(
     d_s = 0.0 if est_delay else check_scalar(delay, "delay", nonnegative=True) * to_samp
     cap = min(N / 10.0, 200.0) if max_delay is None else (
         check_scalar(max_delay, "max_delay", nonnegative=True) * to_samp)
+    check_limit(d_s, "MAX_TF_DELAY", "delay", "the delay in samples")
+    check_limit(cap, "MAX_TF_DELAY", "max_delay", "the largest delay searched, in samples,")
     if est_delay and n_par + 1 > 0 and N < 20 * (n_par + 1):
         raise InputError("y", f"has {N} samples; estimating the delay needs at least "
                               f"{20 * (n_par + 1)}")

@@ -48,6 +48,7 @@ import scipy.optimize
 
 from .._validation import check_choice, check_scalar
 from ..errors import ConvergenceError, InputError
+from ..limits import check_limit
 from .pid import PIDGains
 from .tf import TransferFunction, UnstablePlantWarning, _pade
 
@@ -454,6 +455,7 @@ def tune_pid(
         gain down to 1e-9 (e.g. a PI on a double integrator).
     """
     p = _as_tf(plant, "plant")
+    check_limit(p.delay, "MAX_TF_DELAY", "plant", f"the delay (in {p.time_unit})")
     controller = check_choice(controller, "controller", _CONTROLLERS)
     design_focus = check_choice(design_focus, "design_focus", tuple(_FOCUS))
     pm = check_scalar(phase_margin, "phase_margin", positive=True, high=90.0)

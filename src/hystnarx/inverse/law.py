@@ -36,8 +36,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import check_choice
+from .._validation import check_choice, check_scalar
 from ..errors import InputError, NotInvertibleError
+from ..limits import check_limit
 from ..narx.model import PolynomialNARX
 from ..narx.terms import Factor, Kind, Signal, Term, render_factor, render_power, sample_text
 
@@ -138,6 +139,8 @@ class InverseLaw:
             Digits after the decimal point of the coefficients.
         """
         check_choice(style, "style", ("text", "latex"))
+        precision = int(check_scalar(precision, "precision", integer=True, low=0))
+        check_limit(precision, "MAX_PRECISION", "precision", "the precision (digits)")
         latex = style == "latex"
         xname = rf"x_{{{self.input},k}}" if latex else f"x{self.input}[k]"
         ahead = sample_text(-self.lead)

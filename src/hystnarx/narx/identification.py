@@ -21,8 +21,10 @@ from numpy.typing import ArrayLike
 
 from .._validation import as_inputs, as_signal, check_choice, check_scalar
 from ..errors import InputError, RankDeficiencyError
+from ..limits import IDENTIFY_BLOCK_BYTES, check_limit
 from .lowered import TermTable, regressor_matrix, signal_matrix
 from .model import PolynomialNARX
+from .streaming import block_rows, frols_on_r, stacked_r
 from .terms import (
     NOISE,
     Cluster,
@@ -195,16 +197,23 @@ def frols(
 
 
 def prune(
-    psi: np.ndarray, y: np.ndarray, columns: Sequence[int], *, criterion: str = "aic"
+    psi: np.ndarray,
+    y: np.ndarray,
+    columns: Sequence[int],
+    *,
+    criterion: str = "aic",
+    n_samples: int | None = None,
 ) -> list[int]:
     """Backward elimination after FROLS: drop terms while the criterion does not get worse.
 
     The increase of the residual sum of squares when column j is removed is
     ``θ_j² / [(ΨᵀΨ)⁻¹]_jj``. Ψ is factorised once (Ψ = QR); removing a column only
     re-triangularises the small R, so a pass costs O(k³) plus one O(Nk) residual.
+    ``n_samples`` overrides the row count when ``psi`` and ``y`` are the stacked ``R`` of
+    :mod:`hystnarx.narx.streaming` (same inner products as the data, fewer rows).
     """
     cols = list(columns)
-    n = psi.shape[0]
+    n = psi.shape[0] if n_samples is None else int(n_samples)
     yy = float(y @ y) or np.finfo(float).eps
     floor = _VAR_FLOOR * yy / n
     A = psi[:, cols]
@@ -464,11 +473,21 @@ class NARXIdentifier:
             )
         if ya.shape[0] <= start + 1:
             raise InputError("y", f"needs more than {start + 1} samples for lags up to {start}")
+        check_limit(len(cands), "MAX_CANDIDATES", "terms", "the number of candidate terms")
         S = signal_matrix(ya, xa)
-        psi = regressor_matrix(TermTable.from_terms(cands, m), S, start)
+        table = TermTable.from_terms(cands, m)
         target = ya[start:]
         self.candidates_ = cands
         self.frols_ = None
+        n_rows = target.shape[0]
+        full_bytes = n_rows * (len(cands) + noise_lags) * 8
+        if full_bytes > IDENTIFY_BLOCK_BYTES:
+            if noise_lags:
+                check_limit(full_bytes, "IDENTIFY_MEMORY_BYTES", "noise_lags",
+                            "the regressor matrix extended least squares needs (bytes)")
+            else:
+                return self._fit_streamed(table, S, start, target, cands, m, ya)
+        psi = regressor_matrix(table, S, start)
         if self.selection == "frols":
             res = frols(
                 psi, target, max_terms=self.max_terms, criterion=self.criterion, rule=self.rule
@@ -489,6 +508,48 @@ class NARXIdentifier:
         meta = {"output_scale": float(np.max(np.abs(ya))), "n_samples": int(ya.shape[0])}
         if noise_lags:
             chosen, theta, err = self._els(psi[:, idx], target, chosen, theta, err, noise_lags)
+        self.model_ = PolynomialNARX(chosen, theta, n_inputs=m, err=err, metadata=meta)
+        return self
+
+    def _fit_streamed(self, table, S, start, target, cands, m, ya) -> NARXIdentifier:
+        """:meth:`fit` with Ψ streamed in row blocks (:mod:`hystnarx.narx.streaming`).
+
+        The same selection, ERR and parameters as the in-memory path, to rounding.
+        """
+        n_rows = target.shape[0]
+        R = stacked_r(table, S, start, target,
+                      rows=block_rows(len(cands) + 2, IDENTIFY_BLOCK_BYTES))
+        M = len(cands)
+        psi_r, y_r = R[:, :M], np.ascontiguousarray(R[:, M])
+        if self.selection == "frols":
+            check_choice(self.rule, "rule", ("first-minimum", "global-minimum"))
+            kmax = M if self.max_terms is None else int(
+                check_scalar(self.max_terms, "max_terms", integer=True, low=1))
+            kmax = min(kmax, M, n_rows - 1)
+            order_a, err_a, var_a = frols_on_r(R, n_rows, kmax, -1.0)
+            sizes = np.arange(1, len(order_a) + 1)
+            yy = float(y_r @ y_r) or np.finfo(float).eps
+            crit = _criterion(self.criterion, n_rows, sizes, var_a, _VAR_FLOOR * yy / n_rows)
+            n_sel = (_pick_size(crit, self.rule) if self.criterion != "none"
+                     else len(order_a))
+            res = FROLSResult(np.asarray(order_a, dtype=np.int64), np.asarray(err_a), crit,
+                              n_sel, np.asarray(var_a))
+            self.frols_ = res
+            idx = res.order[: res.n_selected]
+            err = res.err[: res.n_selected]
+            if self.prune and self.criterion != "none" and len(idx) > 1:
+                kept = prune(psi_r, y_r, list(idx), criterion=self.criterion,
+                             n_samples=n_rows)
+                keep = [i for i, c in enumerate(idx) if c in set(kept)]
+                idx, err = idx[keep], err[keep]
+            chosen = [cands[i] for i in idx]
+        else:
+            idx = np.arange(M)
+            chosen, err = cands, None
+        names = [str(t) for t in chosen]
+        theta = least_squares(psi_r[:, idx], y_r, names,
+                              rtol=max(n_rows, len(idx)) * np.finfo(np.float64).eps * 10)
+        meta = {"output_scale": float(np.max(np.abs(ya))), "n_samples": int(ya.shape[0])}
         self.model_ = PolynomialNARX(chosen, theta, n_inputs=m, err=err, metadata=meta)
         return self
 

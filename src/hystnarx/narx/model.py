@@ -21,6 +21,7 @@ from .. import __version__
 from .._fileio import atomic_write_text, read_json
 from .._validation import as_inputs, as_signal, check_choice, check_scalar
 from ..errors import DivergenceError, InputError, ModelFileError, TermSyntaxError
+from ..limits import check_limit
 from ..plants.base import CompiledPlant, Plant
 from .lowered import (
     LoweredModel,
@@ -77,6 +78,8 @@ class PolynomialNARX:
         err: ArrayLike | None = None,
         metadata: dict[str, Any] | None = None,
     ) -> None:
+        if hasattr(terms, "__len__"):
+            check_limit(len(terms), "MAX_TERMS", "terms", "the number of terms")
         self.terms: list[Term] = as_terms(terms)
         if not self.terms:
             raise InputError("terms", "a model needs at least one term")
@@ -95,6 +98,7 @@ class PolynomialNARX:
             raise InputError("n_inputs", f"must be an integer, got {n_inputs!r}")
         if n_inputs < needed:
             raise InputError("n_inputs", f"is {n_inputs} but term(s) read input x{needed}")
+        check_limit(int(n_inputs), "MAX_INPUTS", "n_inputs", "the number of inputs")
         self.n_inputs = int(n_inputs)
         self.err = None if err is None else np.asarray(err, dtype=np.float64).reshape(-1)
         if self.err is not None and self.err.shape[0] != len(self.terms):
@@ -425,7 +429,12 @@ class PolynomialNARX:
         ------
         ModelFileError
             Missing, truncated or malformed file, or an unsupported schema version.
+        InputError
+            ``path`` is not a path (str or os.PathLike).
         """
+        if not isinstance(path, (str, os.PathLike)):
+            raise InputError("path", f"must be a file path (str or os.PathLike), got "
+                                     f"{type(path).__name__}")
         p = os.fspath(path)
         data = read_json(p)
         return cls.from_dict(data, source=p)

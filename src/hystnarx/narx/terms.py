@@ -32,12 +32,14 @@ from __future__ import annotations
 
 import enum
 import itertools
+import math
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import total_ordering
 
 from ..errors import InputError, TermSyntaxError
+from ..limits import check_limit
 
 
 class Kind(enum.IntEnum):
@@ -77,6 +79,7 @@ class Signal:
         if self.kind in _INPUT_KINDS:
             if self.index < 1:
                 raise InputError("index", f"input signals are numbered from 1, got {self.index}")
+            check_limit(self.index, "MAX_INPUTS", "index", "the input number")
         elif self.index != 0:
             raise InputError("index", f"{self.kind.name} takes no input index")
 
@@ -211,6 +214,8 @@ class Factor:
             raise InputError("lag", f"must be ≥ 0, got {self.lag}")
         if self.power < 1:
             raise InputError("power", f"must be ≥ 1, got {self.power}")
+        check_limit(self.lag, "MAX_LAG", "lag", "the lag")
+        check_limit(self.power, "MAX_POWER", "power", "the power")
         if self.lag == 0 and self.signal.depends_on_output:
             raise InputError(
                 "lag", f"{self.signal.name} at lag 0 would make the model implicit (use lag ≥ 1)"
@@ -527,6 +532,8 @@ def _lags_for(signal: Signal, y_lags: Sequence[int], x_lags: Sequence[int]) -> S
 
 
 def _as_lags(lags: int | Sequence[int], name: str, *, min_lag: int) -> list[int]:
+    if isinstance(lags, int) and not isinstance(lags, bool):
+        check_limit(lags, "MAX_LAG", name, "the largest lag")
     vals = (
         list(range(min_lag if min_lag > 0 else 1, lags + 1))
         if isinstance(lags, int)
@@ -578,6 +585,8 @@ def candidate_terms(
         raise InputError("degree", f"must be an integer ≥ 1, got {degree!r}")
     if isinstance(n_inputs, bool) or not isinstance(n_inputs, int) or n_inputs < 0:
         raise InputError("n_inputs", f"must be an integer ≥ 0, got {n_inputs!r}")
+    check_limit(degree, "MAX_DEGREE", "degree", "the degree")
+    check_limit(n_inputs, "MAX_INPUTS", "n_inputs", "the number of inputs")
     ylags = _as_lags(y_lags, "y_lags", min_lag=1)
     xlags = _as_lags(x_lags, "x_lags", min_lag=0)
     sigs = list(signals) if signals is not None else base_signals(n_inputs)
@@ -587,6 +596,12 @@ def candidate_terms(
                 "signals", f"{s.name} needs input x{s.input_index}; n_inputs={n_inputs}"
             )
     atoms = [Factor(s, lag) for s in sigs for lag in _lags_for(s, ylags, xlags)]
+    n_sign = sum(f.signal.is_sign for f in atoms)
+    count = candidate_count(len(atoms) - n_sign, n_sign, degree, constant=constant,
+                            max_sign_factors=max_sign_factors)
+    check_limit(count, "MAX_CANDIDATES", "degree",
+                f"the number of candidate terms (degree {degree}, {len(atoms)} lagged "
+                "signals)")
     terms: set[Term] = {Term()} if constant else set()
     for d in range(1, degree + 1):
         for combo in itertools.combinations_with_replacement(atoms, d):
@@ -598,6 +613,25 @@ def candidate_terms(
                 continue
             terms.add(Term.of(combo))
     return sorted(terms)
+
+
+def candidate_count(
+    n_plain: int, n_sign: int, degree: int, *, constant: bool = True,
+    max_sign_factors: int | None = None,
+) -> int:
+    """Number of candidates :func:`candidate_terms` generates, without generating them.
+
+    Monomials of degree 1 … ``degree`` in ``n_plain`` lagged signals (any power) and
+    ``n_sign`` lagged sign signals (power 1 each, at most ``max_sign_factors`` of them).
+    """
+    cap = degree if max_sign_factors is None else min(degree, max_sign_factors)
+    total = 1 if constant else 0
+    for d in range(1, degree + 1):
+        for j in range(0, min(d, cap, n_sign) + 1):
+            rest = d - j
+            plain = math.comb(n_plain + rest - 1, rest) if n_plain else int(rest == 0)
+            total += math.comb(n_sign, j) * plain
+    return total
 
 
 def _has_sign_power(combo: Sequence[Factor]) -> bool:
