@@ -196,3 +196,17 @@ def test_complex_arrays_are_rejected(call, compensator):
             identify_tf(real, z, fs=800.0)
         else:
             closed_loop(Backlash(), z, pid=PID(0.5, 0.2, dt=1))
+
+
+def test_on_divergence_result_returns_the_finite_part(compensator):
+    r = np.r_[0.0, np.ones(400)]
+    res = closed_loop(Backlash(half_width=0.0), r, pid=PID(500.0, dt=1), limit=1e6,
+                      on_divergence="result")
+    assert res.verdict == "diverged" and res.divergence.stage == "plant"
+    assert res.y.size == res.divergence.sample > 0
+    for sig in (res.y, res.u, res.v, res.reference, res.t):
+        assert sig.size == res.y.size and np.all(np.isfinite(sig))
+    res = closed_loop(HystereticCircuit(), np.full(50, 2.0), pid=PID(1e308, 0.6, dt=1, tf=1),
+                      compensator=compensator, on_divergence="result")
+    assert res.verdict == "diverged" and res.y.size == 0
+    assert res.assess().reason.startswith("closed loop diverged in the PID")

@@ -81,6 +81,9 @@ def test_cli_loop_prints_the_verdict(capsys):
                  "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["verdict"] in VERDICTS and out["verdict_reason"]
-    assert main(["loop", "--kp", "1e308"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1].startswith("hystnarx: error: closed loop diverged in the PID at sample")
+    for argv in (["--kp", "1e308"], ["--reference", "step:1e308"]):
+        assert main(["loop", *argv, "--json"]) == 2
+        captured = capsys.readouterr()
+        err = captured.err.strip().splitlines()
+        assert captured.out == ""
+        assert err[-1].startswith("hystnarx: error: closed loop diverged in the PID at sample")

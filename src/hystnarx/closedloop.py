@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from ._validation import as_signal, check_scalar, make_rng
+from ._validation import as_signal, check_choice, check_scalar, make_rng
 from .control.pid import PID
 from .control.stepinfo import StepInfo, step_info, tracking_error
 from .control.verdict import LoopVerdict, loop_verdict
@@ -199,6 +199,9 @@ class LoopResult:
         The actuator limits of the run.
     noise_rms : float
         RMS of the measurement noise of the run.
+    divergence : DivergenceError or None
+        With ``closed_loop(..., on_divergence="result")``: the error that stopped the run
+        (the signals then end before the failing sample), else None.
     """
 
     t: np.ndarray
@@ -211,21 +214,26 @@ class LoopResult:
     u_min: float = -np.inf
     u_max: float = np.inf
     noise_rms: float = 0.0
+    divergence: DivergenceError | None = None
 
     def assess(self, **kwargs: Any) -> LoopVerdict:
         """How the run ended: :func:`~hystnarx.control.verdict.loop_verdict` of its signals.
 
-        Keyword arguments (``window``, ``band``, …) are passed on.
+        Keyword arguments (``window``, ``band``, …) are passed on. A run stopped by
+        divergence gets the verdict ``"diverged"`` with the error's message as the reason.
         """
+        if self.divergence is not None:
+            return LoopVerdict("diverged", str(self.divergence), int(self.divergence.sample),
+                               math.nan, math.inf, 0, 0)
         return loop_verdict(self.reference, self.y, self.u, u_min=self.u_min,
                             u_max=self.u_max, noise_rms=self.noise_rms, **kwargs)
 
     @property
     def verdict(self) -> str:
-        """``"settled"``, ``"limit cycle"`` or ``"not settled"`` (:meth:`assess`, defaults).
+        """``"settled"``, ``"limit cycle"``, ``"not settled"`` or ``"diverged"`` (:meth:`assess`).
 
-        A diverging run has no result: :func:`closed_loop` raises
-        :class:`~hystnarx.errors.DivergenceError` (verdict ``"diverged"``).
+        ``"diverged"`` only for ``closed_loop(..., on_divergence="result")``; by default a
+        diverging run raises :class:`~hystnarx.errors.DivergenceError` instead.
         """
         return self.assess().verdict
 
@@ -256,6 +264,7 @@ def closed_loop(
     u_max: float = np.inf,
     limit: float | None = None,
     u_rest: float = 0.0,
+    on_divergence: str = "raise",
 ) -> LoopResult:
     """Simulate the loop of Fig. 5 over a whole reference (one compiled kernel).
 
@@ -284,6 +293,10 @@ def closed_loop(
         ``output_range``, when the plant has one); 1e9 when all of them are 0.
     u_rest : float
         The plant input that holds the initial state (0 for plants at rest).
+    on_divergence : {"raise", "result"}
+        ``"raise"``: raise :class:`DivergenceError`. ``"result"``: return the run up to the
+        failing sample (all signals finite) with ``verdict == "diverged"`` and the error in
+        ``divergence``.
 
     Returns
     -------
@@ -306,6 +319,7 @@ def closed_loop(
     settled) is :attr:`LoopResult.verdict`.
     """
     _check_blocks(plant=plant, pid=pid, compensator=compensator)
+    check_choice(on_divergence, "on_divergence", ("raise", "result"))
     r = as_signal(reference, "reference", min_length=2)
     noise_rms = check_scalar(noise_rms, "noise_rms", nonnegative=True)
     u_min, u_max = _limits(u_min, u_max)
@@ -349,11 +363,16 @@ def closed_loop(
         u,
         v,
     )
+    stop = None
     if bad >= 0:
-        raise _divergence(bad, limit=float(limit))
+        stop = _divergence(bad, limit=float(limit))
+        if on_divergence == "raise":
+            raise stop
+        n = stop.sample
+        r, y, ym, u, v = (a[:n] for a in (r, y, ym, u, v))
     t = np.arange(n) / plant.fs
     return LoopResult(t, r, y, ym, u, v, compensator is not None, u_min=float(u_min),
-                      u_max=float(u_max), noise_rms=noise_rms)
+                      u_max=float(u_max), noise_rms=noise_rms, divergence=stop)
 
 
 _CONTROLLER_STEPS: dict[tuple[Any, Any], Any] = {}
