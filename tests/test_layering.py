@@ -21,7 +21,7 @@ LAYER = {
     "narx.search": 4,
     "analysis": 5, "inverse": 5, "inverse.law": 5, "inverse.kernel": 5, "inverse.compensator": 5,
     "paper_structure": 5, "baselines": 5,
-    "control": 1, "closedloop": 6, "limits": 0, "narx.streaming": 4,
+    "control": 1, "closedloop": 6, "limits": 0, "narx.streaming": 4, "loop_design": 7,
     "plotting": 7, "report": 7, "experiments": 7,
     "cli": 8, "cli._base": 8, "cli.models": 8, "cli.analyze": 8, "cli.inverse": 8,
     "cli.control": 8, "cli.loop": 8, "__main__": 8,

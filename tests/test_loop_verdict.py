@@ -87,3 +87,36 @@ def test_cli_loop_prints_the_verdict(capsys):
         err = captured.err.strip().splitlines()
         assert captured.out == ""
         assert err[-1].startswith("hystnarx: error: closed loop diverged in the PID at sample")
+
+
+def test_default_cli_loop_is_designed_for_its_plant_and_settles(capsys):
+    # issue: the default `hystnarx loop` (eq. 13 with gains chosen for the circuit) limit-
+    # cycled between -18.6 and 21.2 V with u bang-bang at ±10 V, and exited 0
+    from hystnarx.cli import main
+
+    assert main(["loop", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["design"] is not None and out["design"]["model"]
+    assert out["verdict"] == "settled", out["verdict_reason"]
+    assert out["max_abs_error"] < 5.0
+
+
+def test_loop_design_on_another_plant_is_deterministic_and_judged():
+    from hystnarx.closedloop import closed_loop as run
+    from hystnarx.inverse import InverseCompensator
+    from hystnarx.loop_design import design_loop_for
+    from hystnarx.narx.model import textbook_model
+
+    plant = textbook_model().as_plant(fs=800.0)  # a plant other than the circuit
+    a = design_loop_for(plant, seed=3)
+    b = design_loop_for(plant, seed=3)
+    assert a.gains == b.gains and a.model == b.model
+    assert a.validation_nrmse < 0.1
+    g = a.gains
+    r = np.r_[np.zeros(10), np.full(790, 2.0)]
+    res = run(plant, r, pid=PID(g.kp, g.ki, g.kd, dt=1, tf=g.tf),
+              compensator=InverseCompensator(a.model, u_min=-10, u_max=10), u_min=-10,
+              u_max=10)
+    # not every design settles (benchmarks/loop_design.py counts them); none passes silently
+    assert res.verdict in ("settled", "limit cycle", "not settled")
+    assert np.all(np.abs(res.u) <= 10)

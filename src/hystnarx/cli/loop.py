@@ -77,14 +77,17 @@ def _configure_loop(p: argparse.ArgumentParser) -> None:
                    help="built-in plant (see 'hystnarx plants'; default circuit:paper-dynamics)")
     p.add_argument("--daq", action="store_true",
                    help="see the plant through a 16-bit ±10 V DAQ (quantised input and output)")
-    p.add_argument("--model", help="model file of the inverse compensation (default eq. 13)")
+    p.add_argument("--model", help="model file of the inverse compensation (default: a "
+                   "model identified on the plant, gains tuned on it; hystnarx.loop_design)")
     p.add_argument("--no-compensation", action="store_true",
                    help="PID alone, without the inverse compensator")
     p.add_argument("--sign-mode", choices=("consistent", "previous"), default="consistent",
                    help="sign resolution of the inverse (consistent)")
     p.add_argument("--gains", metavar="GAINS.json", help="gains file from 'hystnarx tune -o'")
-    p.add_argument("--kp", type=float, help="proportional gain (default 0.3, sample time)")
-    p.add_argument("--ki", type=float, help="integral gain (default 0.6 per sample)")
+    p.add_argument("--kp", type=float,
+                   help="proportional gain (default: tuned for the model; 0.3 with --model)")
+    p.add_argument("--ki", type=float,
+                   help="integral gain (default: tuned; 0.6 per sample with --model)")
     p.add_argument("--kd", type=float, help="derivative gain (default 0)")
     p.add_argument("--tf", type=float, default=None,
                    help="derivative filter time constant (default: the gains file's, else 1)")
@@ -190,6 +193,17 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         raise InputError("--sample-rate", f"must be a positive number of Hz, got {fs:g}")
     reference, kind = _loop_reference(args, fs)
     kp, ki, kd, tf, unit = _loop_gains(args, fs)
+    plant = _loop_plant(args.plant, fs, args.daq)
+    design = None
+    if args.model is None and not args.no_compensation:  # defaults designed for the plant
+        from ..loop_design import describe, design_loop_for
+
+        ui.status(f"designing the default loop for {args.plant} (identify a model, tune a PID)")
+        design = design_loop_for(plant, u_min=args.u_min, u_max=args.u_max, seed=args.seed)
+        if args.gains is None and all(v is None for v in (args.kp, args.ki, args.kd)):
+            g = design.gains
+            kp, ki, kd, unit = g.kp, g.ki, g.kd, "samples"
+            tf = g.tf if args.tf is None else args.tf
     pid = PID(kp, ki, kd, dt=1.0 if unit == "samples" else 1.0 / fs, tf=tf)
     compensator = None
     if args.no_compensation:
@@ -197,12 +211,10 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
             raise InputError("--model", "makes no sense with --no-compensation")
     else:
         from ..inverse import InverseCompensator
-        from ..narx.model import paper_model
 
-        model = paper_model() if args.model is None else _load_model(args.model)
+        model = design.model if args.model is None else _load_model(args.model)
         compensator = InverseCompensator(model, sign_mode=args.sign_mode, u_min=args.u_min,
                                          u_max=args.u_max)
-    plant = _loop_plant(args.plant, fs, args.daq)
     ui.status(f"closed loop on {args.plant}: {reference.size} samples at {fs:g} Hz, "
               f"{'with' if compensator else 'without'} inverse compensation")
     res = loop.closed_loop(plant, reference, pid=pid, compensator=compensator,
@@ -214,12 +226,16 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         "gains": {"kp": kp, "ki": ki, "kd": kd, "tf": tf, "time_unit": unit},
         "n_samples": int(reference.size), "fs": fs, "tracking_rmse": track.rmse,
         "tracking_nrmse": track.nrmse, "max_abs_error": track.max_abs, "step_info": None,
+        "design": None if design is None else describe(design),
     }
     ui.say(f"closed loop on {args.plant} ({'with' if res.compensated else 'without'} inverse "
            f"compensation), PID Kp = {kp:g}, Ki = {ki:g}, Kd = {kd:g}, Tf = {tf:g} "
            f"(time in {unit})")
     ui.say(f"tracking RMSE {_fmt(track.rmse)}, nRMSE {_fmt(track.nrmse)}, max |error| "
            f"{_fmt(track.max_abs)}")
+    if design is not None:
+        ui.say(f"default design: model {design.model_name!r} identified on {args.plant} "
+               f"(validation nRMSE {_fmt(design.validation_nrmse)}), gains tuned on it")
     verdict = res.assess()
     result["verdict"], result["verdict_reason"] = verdict.verdict, verdict.reason
     ui.say(f"verdict: {verdict.verdict} ({verdict.reason})")
