@@ -41,8 +41,10 @@ MAX_INPUTS = 1_000
 MAX_TERMS = 100_000
 #: Largest polynomial degree of a candidate grid.
 MAX_DEGREE = 10
-#: Largest number of candidate terms of an identification.
-MAX_CANDIDATES = 20_000
+#: Largest number of candidate terms of an identification. Streamed identification holds
+#: about four (M+2)² float64 matrices (the triangular factor, a stacked block, FROLS's copy):
+#: 0.8 GB at this limit.
+MAX_CANDIDATES = 5_000
 #: Rows × columns × 8 bytes above which identification streams the regressor matrix in
 #: blocks of this size (:mod:`hystnarx.narx.streaming`).
 IDENTIFY_BLOCK_BYTES = 64 * 2**20

@@ -33,7 +33,7 @@ __all__ = ["block_rows", "frols_on_r", "stacked_r"]
 
 def block_rows(n_columns: int, block_bytes: int = IDENTIFY_BLOCK_BYTES) -> int:
     """Rows per block so that one block of ``n_columns`` float64 columns fits ``block_bytes``."""
-    return max(4 * n_columns, block_bytes // (8 * n_columns))
+    return max(n_columns, block_bytes // (8 * n_columns))
 
 
 def stacked_r(
