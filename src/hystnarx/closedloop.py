@@ -27,9 +27,10 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from ._validation import as_signal, check_scalar, make_rng
+from ._validation import as_signal, check_choice, check_scalar, make_rng
 from .control.pid import PID
 from .control.stepinfo import StepInfo, step_info, tracking_error
+from .control.verdict import LoopVerdict, loop_verdict
 from .errors import DivergenceError, InputError
 from .plants.base import Plant
 
@@ -54,6 +55,58 @@ def _limits(u_min: Any, u_max: Any) -> tuple[float, float]:
     if not out[0] < out[1]:
         raise InputError("u_min", f"must be below u_max ({out[0]} ≥ {out[1]})")
     return out[0], out[1]
+
+
+# Where a loop stopped: a kernel returns ``_STAGE_CODES * k + stage`` (or -1).
+_PID, _INVERSE, _PLANT, _RANGE = 0, 1, 2, 3
+_STAGE_CODES = 4
+_STAGES = {
+    _PID: ("PID", "its output became non-finite (floating-point overflow)"),
+    _INVERSE: ("inverse compensator", "its output became non-finite"),
+    _PLANT: ("plant", "its output became non-finite"),
+    _RANGE: ("plant", "its output left the admissible range |y| ≤ {limit:g}"),
+}
+
+
+def _divergence(code: int, *, limit: float = math.inf, online: bool = False) -> DivergenceError:
+    """The :class:`DivergenceError` for a kernel's stop code, naming the stage and sample."""
+    sample, stage = divmod(int(code), _STAGE_CODES)
+    name, what = _STAGES[stage]
+    where = "step" if online else "sample"
+    err = DivergenceError(
+        f"closed loop diverged in the {name} at {where} {sample}: {what.format(limit=limit)}",
+        sample=sample,
+        stage=name,
+    )
+    return err
+
+
+def _check_blocks(*, pid: Any, compensator: Any, plant: Any = None) -> None:
+    """``InputError`` naming the argument when a block is not of the right kind."""
+    if plant is not None and not isinstance(plant, Plant):
+        raise InputError("plant", f"must be a Plant (hystnarx.plants), got "
+                                  f"{type(plant).__name__}")
+    if not isinstance(pid, PID):
+        raise InputError("pid", f"must be a PID (hystnarx.control.PID), got "
+                                f"{type(pid).__name__}")
+    if compensator is not None and not (hasattr(compensator, "compiled")
+                                        and hasattr(compensator, "reset")):
+        raise InputError("compensator", f"must be an InverseCompensator, got "
+                                        f"{type(compensator).__name__}")
+
+
+#: Default divergence limit: this factor times what the loop can reach (closed_loop).
+DIVERGENCE_FACTOR = 1e3
+
+
+def _default_limit(plant: Plant, r: np.ndarray, y0: float) -> float:
+    """``DIVERGENCE_FACTOR × max(max|r|, |y_0|, reachable |y|)``, or 1e9 if that is 0."""
+    scale = max(float(np.max(np.abs(r))), abs(y0))
+    reach = getattr(plant, "output_range", None)
+    if isinstance(reach, tuple) and len(reach) == 2:
+        mags = [abs(float(v)) for v in reach if math.isfinite(float(v))]
+        scale = max([scale, *mags])
+    return DIVERGENCE_FACTOR * scale if scale > 0 else 1e9
 
 
 _LOOP_KERNELS: dict[tuple[Any, Any, Any], Any] = {}
@@ -88,12 +141,20 @@ def _loop_kernel_for(plant_step: Any, pid_step: Any, inv_step: Any) -> Any:
         u,
         v,
     ):  # pragma: no cover - compiled
+        # One comparison per stage and sample: ``abs(x) < inf`` is False for NaN and ±inf.
+        # The return value encodes where the loop stopped (see _STAGES): -1 = ran through.
         n = reference.shape[0]
         y[0] = y0
         for k in range(n):
             ym[k] = y[k] + noise[k]
-            v[k] = pid_step(pid_params, pid_state, reference[k], ym[k])
-            uk = inv_step(inv_params, inv_state, v[k], ym[k])
+            vk = pid_step(pid_params, pid_state, reference[k], ym[k])
+            v[k] = vk
+            if not (abs(vk) < np.inf):
+                return _STAGE_CODES * k + _PID
+            uk = inv_step(inv_params, inv_state, vk, ym[k])
+            if not (abs(uk) < np.inf):
+                u[k] = uk
+                return _STAGE_CODES * k + _INVERSE
             if uk > u_max:
                 uk = u_max
             elif uk < u_min:
@@ -103,7 +164,11 @@ def _loop_kernel_for(plant_step: Any, pid_step: Any, inv_step: Any) -> Any:
             if k + 1 < n:
                 y[k + 1] = yn
                 if not (abs(yn) <= limit):
-                    return k + 1
+                    if abs(yn) < np.inf:
+                        return _STAGE_CODES * (k + 1) + _RANGE
+                    return _STAGE_CODES * (k + 1) + _PLANT
+            elif not (abs(yn) < np.inf):
+                return _STAGE_CODES * (k + 1) + _PLANT
         return -1
 
     _LOOP_KERNELS[key] = kernel
@@ -130,6 +195,13 @@ class LoopResult:
         PID output ``v_k``.
     compensated : bool
         Whether an inverse compensator was in the loop.
+    u_min, u_max : float
+        The actuator limits of the run.
+    noise_rms : float
+        RMS of the measurement noise of the run.
+    divergence : DivergenceError or None
+        With ``closed_loop(..., on_divergence="result")``: the error that stopped the run
+        (the signals then end before the failing sample), else None.
     """
 
     t: np.ndarray
@@ -139,6 +211,31 @@ class LoopResult:
     u: np.ndarray
     v: np.ndarray
     compensated: bool
+    u_min: float = -np.inf
+    u_max: float = np.inf
+    noise_rms: float = 0.0
+    divergence: DivergenceError | None = None
+
+    def assess(self, **kwargs: Any) -> LoopVerdict:
+        """How the run ended: :func:`~hystnarx.control.verdict.loop_verdict` of its signals.
+
+        Keyword arguments (``window``, ``band``, …) are passed on. A run stopped by
+        divergence gets the verdict ``"diverged"`` with the error's message as the reason.
+        """
+        if self.divergence is not None:
+            return LoopVerdict("diverged", str(self.divergence), int(self.divergence.sample),
+                               math.nan, math.inf, 0, 0)
+        return loop_verdict(self.reference, self.y, self.u, u_min=self.u_min,
+                            u_max=self.u_max, noise_rms=self.noise_rms, **kwargs)
+
+    @property
+    def verdict(self) -> str:
+        """``"settled"``, ``"limit cycle"``, ``"not settled"`` or ``"diverged"`` (:meth:`assess`).
+
+        ``"diverged"`` only for ``closed_loop(..., on_divergence="result")``; by default a
+        diverging run raises :class:`~hystnarx.errors.DivergenceError` instead.
+        """
+        return self.assess().verdict
 
     def step_info(self, *, start: int = 0, stop: int | None = None, **kwargs: Any) -> StepInfo:
         """:func:`~hystnarx.control.stepinfo.step_info` of the output over ``[start, stop)``.
@@ -165,8 +262,9 @@ def closed_loop(
     seed: int | None = None,
     u_min: float = -np.inf,
     u_max: float = np.inf,
-    limit: float = 1e9,
+    limit: float | None = None,
     u_rest: float = 0.0,
+    on_divergence: str = "raise",
 ) -> LoopResult:
     """Simulate the loop of Fig. 5 over a whole reference (one compiled kernel).
 
@@ -188,10 +286,17 @@ def closed_loop(
         Seed of the measurement noise.
     u_min, u_max : float
         Actuator limits on the plant input.
-    limit : float
-        Output magnitude counted as divergence (raises :class:`DivergenceError`).
+    limit : float, optional
+        Output magnitude counted as divergence (raises :class:`DivergenceError`). Default
+        relative to what the loop can reach: ``DIVERGENCE_FACTOR`` (1000) times the largest
+        of ``max|r|``, ``|y_0|`` and the plant's reachable output magnitude (its
+        ``output_range``, when the plant has one); 1e9 when all of them are 0.
     u_rest : float
         The plant input that holds the initial state (0 for plants at rest).
+    on_divergence : {"raise", "result"}
+        ``"raise"``: raise :class:`DivergenceError`. ``"result"``: return the run up to the
+        failing sample (all signals finite) with ``verdict == "diverged"`` and the error in
+        ``divergence``.
 
     Returns
     -------
@@ -203,19 +308,32 @@ def closed_loop(
         Reference non-finite or shorter than 2 samples, ``noise_rms < 0``,
         ``u_min ≥ u_max``, ``limit ≤ 0`` or an invalid ``seed``.
     DivergenceError
-        ``|y_k| > limit`` (or non-finite) at some sample; ``sample`` is that ``k``.
+        A non-finite output of the PID, the inverse compensator or the plant, or
+        ``|y_k| > limit``; ``stage`` names the block (``"PID"``, ``"inverse compensator"``,
+        ``"plant"``) and ``sample`` the ``k``.
+
+    Notes
+    -----
+    Each stage's output is checked once per sample (``abs(x) < inf``), so a NaN is never
+    clamped into a valid-looking input. How a finished run ended (settled, limit cycle, not
+    settled) is :attr:`LoopResult.verdict`.
     """
+    _check_blocks(plant=plant, pid=pid, compensator=compensator)
+    check_choice(on_divergence, "on_divergence", ("raise", "result"))
     r = as_signal(reference, "reference", min_length=2)
     noise_rms = check_scalar(noise_rms, "noise_rms", nonnegative=True)
     u_min, u_max = _limits(u_min, u_max)
-    if (isinstance(limit, bool) or not isinstance(limit, (int, float, np.integer, np.floating))
-            or not limit > 0):
+    if limit is not None and (
+            isinstance(limit, bool)
+            or not isinstance(limit, (int, float, np.integer, np.floating)) or not limit > 0):
         raise InputError("limit", f"must be a number > 0 (inf allowed), got {limit!r}")
     rng = make_rng(seed)  # validates the seed even without noise
     n = r.shape[0]
     noise = rng.standard_normal(n) * noise_rms if noise_rms > 0 else np.zeros(n)
     cp = plant.compiled()
     y0 = float(cp.y0)
+    if limit is None:
+        limit = _default_limit(plant, r, y0)
     first = y0 if compensator is not None else check_scalar(u_rest, "u_rest")
     pid.reset(first, r0=float(r[0]), y0=y0 + float(noise[0]))
     cpid = pid.compiled()
@@ -245,10 +363,16 @@ def closed_loop(
         u,
         v,
     )
+    stop = None
     if bad >= 0:
-        raise DivergenceError(f"closed loop diverged at sample {bad}", sample=int(bad))
+        stop = _divergence(bad, limit=float(limit))
+        if on_divergence == "raise":
+            raise stop
+        n = stop.sample
+        r, y, ym, u, v = (a[:n] for a in (r, y, ym, u, v))
     t = np.arange(n) / plant.fs
-    return LoopResult(t, r, y, ym, u, v, compensator is not None)
+    return LoopResult(t, r, y, ym, u, v, compensator is not None, u_min=float(u_min),
+                      u_max=float(u_max), noise_rms=noise_rms, divergence=stop)
 
 
 _CONTROLLER_STEPS: dict[tuple[Any, Any], Any] = {}
@@ -265,13 +389,19 @@ def _controller_step_for(pid_step: Any, inv_step: Any) -> Any:
 
         @njit
         def step(pp, ps, ip, ist, r, y, u_min, u_max):  # pragma: no cover - compiled
+            # Returns (u, stop): stop is -1, or the stage that went non-finite (_STAGES);
+            # a non-finite value is never clamped into a valid-looking input.
             v = pid_step(pp, ps, r, y)
+            if not (abs(v) < np.inf):
+                return np.nan, _PID
             u = inv_step(ip, ist, v, y)
+            if not (abs(u) < np.inf):
+                return np.nan, _INVERSE
             if u > u_max:
-                return u_max
+                return u_max, -1
             if u < u_min:
-                return u_min
-            return u
+                return u_min, -1
+            return u, -1
 
         _CONTROLLER_STEPS[key] = step
     return _CONTROLLER_STEPS[key]
@@ -299,6 +429,7 @@ class LoopController:
         u_min: float = -np.inf,
         u_max: float = np.inf,
     ) -> None:
+        _check_blocks(pid=pid, compensator=compensator)
         u_min, u_max = _limits(u_min, u_max)
         self.pid = pid
         self.compensator = compensator
@@ -323,6 +454,7 @@ class LoopController:
         else:
             inv_step, self._ip, self._is = _pass_through, np.zeros(1), np.zeros(1)
         self._step = _controller_step_for(self._pid.step, inv_step)
+        self._k = 0
         self._pp, self._ps = self._pid.params, self._pid.state
 
     def step(self, r: float, y: float) -> float:
@@ -331,4 +463,10 @@ class LoopController:
         y = float(y)
         if not (math.isfinite(r) and math.isfinite(y)):
             raise InputError("r" if not math.isfinite(r) else "y", "must be finite")
-        return self._step(self._pp, self._ps, self._ip, self._is, r, y, self.u_min, self.u_max)
+        u, stop = self._step(self._pp, self._ps, self._ip, self._is, r, y,
+                             self.u_min, self.u_max)
+        k = self._k
+        self._k = k + 1
+        if stop >= 0:
+            raise _divergence(_STAGE_CODES * k + stop, online=True)
+        return u
