@@ -15,6 +15,7 @@ LAYER = {
     "plants": 2, "plants.base": 2, "plants.circuit": 2, "plants.daq": 2, "plants.boucwen": 2,
     "plants.spice": 2, "plants.drift": 2, "plants.lag": 2, "plants._zoo": 2,
     "plants.prandtl_ishlinskii": 2, "plants.boucwen_actuator": 2, "plants.backlash": 2,
+    "plants.presets": 2,
     "data": 3, "datasets": 3,
     "narx": 4, "narx.terms": 4, "narx.lowered": 4, "narx.model": 4, "narx.identification": 4,
     "narx.metrics": 1, "narx.interop": 4, "narx.refine": 4,  # metrics: used by control.tf

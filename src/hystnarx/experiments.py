@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from . import plotting
+from ._fileio import atomic_directory
 from ._progress import Progress
 from ._validation import check_choice, check_scalar
 from .analysis import bounding_structure, hysteresis_check, stability_interval
@@ -928,8 +929,10 @@ def reproduce(
         raise InputError("out_dir", f"folder {str(out.parent)!r} does not exist")
     with Progress(8, enabled=progress) as p:
         res = run(cfg, p)
-        with p.step("writing the report, figures and models"):
-            out.mkdir(exist_ok=True)
+        # the whole report is written into a temporary sibling folder and swapped in at the
+        # end: never a partial folder, never new figures mixed with an older report
+        with p.step("writing the report, figures and models"), atomic_directory(
+                out, name="out_dir", replace_if=("metrics.json", "report.html")) as out:
             metrics = metrics_of(res)
             figs = _figures(res, out)
             for name, v in res["models"].items():

@@ -19,7 +19,12 @@ Conventions
 * Exit status: 0 success; 2 for any error the user can fix (bad input, unreadable or
   malformed file, a model that diverges, …) with one line ``hystnarx: error: <message>`` on
   stderr and no traceback; argparse usage errors also exit 2; 1 for an unexpected failure
-  (a bug), with a hint to rerun with ``--debug``, which shows the traceback.
+  (a bug), with a hint to rerun with ``--debug``, which shows the traceback; 130 after
+  SIGINT (Ctrl-C) and 143 after SIGTERM, with one line ``hystnarx: interrupted (SIGINT)``.
+* Signals: SIGINT and SIGTERM are handled at the next Python instruction (a compiled kernel
+  or a compilation finishes its current call first): the temporary files and folders being
+  written are removed and the process ends at once (``os._exit``), so no exception unwinds
+  through compiled code or compiler callbacks and no partial output is left.
 
 This is the only module of the package that prints or exits. Heavy modules (numpy, numba,
 matplotlib, …) are imported inside the commands, so ``--help`` is fast.
@@ -34,11 +39,15 @@ prints its human report through ``ui.say``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
+import os
+import signal
 import sys
+import threading
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from .. import __version__
 from ..errors import HystnarxError
@@ -91,14 +100,65 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_HANDLED_SIGNALS = ("SIGINT", "SIGTERM")
+
+
+def _exit_on_signal(owner_pid: int):
+    def handler(signum: int, frame: object) -> None:
+        del frame
+        if os.getpid() != owner_pid:  # a forked worker: the parent reports
+            os._exit(128 + signum)
+        from .._fileio import remove_temporaries
+
+        with contextlib.suppress(BaseException):
+            remove_temporaries()
+        with contextlib.suppress(BaseException):
+            name = signal.Signals(signum).name
+            os.write(2, f"{PROG}: interrupted ({name})\n".encode())
+        os._exit(128 + signum)
+
+    return handler
+
+
+@contextlib.contextmanager
+def _signals_end_the_run() -> Iterator[None]:
+    """SIGINT / SIGTERM: remove temporaries, one line on stderr, exit 128 + signal number.
+
+    Only in the main thread (elsewhere Python cannot install handlers); the previous handlers
+    are restored afterwards, so in-process callers (tests) get theirs back.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    handler = _exit_on_signal(os.getpid())
+    previous = {}
+    for name in _HANDLED_SIGNALS:
+        sig = getattr(signal, name, None)
+        # a signal the parent set to be ignored (a background job, nohup) stays ignored
+        if sig is not None and signal.getsignal(sig) is not signal.SIG_IGN:
+            previous[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status (0 ok, 2 user error, 1 unexpected).
+
+    SIGINT and SIGTERM end the process with status 130 / 143 (see the module docstring).
 
     Parameters
     ----------
     argv : sequence of str, optional
         Arguments without the program name (default ``sys.argv[1:]``).
     """
+    with _signals_end_the_run():
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     parser = build_parser()

@@ -34,23 +34,19 @@ def _configure_plants(p: argparse.ArgumentParser) -> None:
 )
 def _run_plants(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     from ..narx.model import paper_model, textbook_model
-    from ..plants.circuit import PRESETS
+    from ..plants import available_plants
 
     rows: list[dict[str, Any]] = [
-        {"name": f"circuit:{name}", "class": "hystnarx.plants.circuit.HystereticCircuit",
-         "description": f"hysteretic circuit (reconstruction), preset {name!r}: {text}"}
-        for name, text in PRESETS.items()
+        {"name": name, "description": text, "make": f"hystnarx.plants.make_plant({name!r})"}
+        for name, text in available_plants().items()
     ]
     rows += [
-        {"name": "boucwen", "class": "hystnarx.plants.boucwen.BoucWen",
-         "description": "Bouc–Wen hysteretic benchmark oscillator (750 Hz, force in N, "
-                        "displacement in m)"},
-        {"name": "daq", "class": "hystnarx.plants.daq.DAQ",
+        {"name": "daq", "make": "hystnarx.plants.DAQ(plant)",
          "description": "wrapper: any plant seen through a 16-bit DAQ (quantised, clipped, "
                         "measurement noise)"},
-        {"name": "model:eq13", "class": "hystnarx.narx.model.paper_model",
+        {"name": "model:eq13", "make": "hystnarx.narx.model.paper_model().as_plant()",
          "description": f"the paper's identified model, eq. 13: {paper_model().equation()}"},
-        {"name": "model:textbook", "class": "hystnarx.narx.model.textbook_model",
+        {"name": "model:textbook", "make": "hystnarx.narx.model.textbook_model().as_plant()",
          "description": f"textbook NARX (docs/analysis.md): {textbook_model().equation()}"},
     ]
     width = max(len(r["name"]) for r in rows)
@@ -243,11 +239,16 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     return result
 
 
+#: Files that mark a folder as an earlier report, which ``reproduce --out`` may replace.
+REPORT_MARKERS = ("metrics.json", "report.html")
+
+
 def _configure_reproduce(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="report", metavar="DIR",
                    help="folder for report.html, metrics.json, figures and models (report)")
-    p.add_argument("--preset", choices=("paper-dynamics", "table1"), default="paper-dynamics",
-                   help="circuit preset (paper-dynamics)")
+    p.add_argument("--preset", default="paper-dynamics", metavar="NAME",
+                   help="circuit preset, one of the circuit:NAME plants listed by "
+                        "'hystnarx plants' (paper-dynamics)")
     p.add_argument("--seed", type=int, default=0, help="random seed (0)")
     p.add_argument("--quick", action="store_true",
                    help="short records (a few seconds per stage): a fast smoke run")
@@ -261,8 +262,15 @@ def _configure_reproduce(p: argparse.ArgumentParser) -> None:
 )
 def _run_reproduce(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     from .. import experiments
+    from .._fileio import check_output_folder
+    from ..plants.presets import PRESETS
+
     if args.seed < 0:
         raise InputError("--seed", f"must be a non-negative integer, got {args.seed}")
+    if args.preset not in PRESETS:
+        raise InputError("--preset", f"must be one of {', '.join(PRESETS)}; got "
+                                     f"{args.preset!r}")
+    check_output_folder(args.out, "--out", replace_if=REPORT_MARKERS)
     make = experiments.ReproduceConfig.quick if args.quick else experiments.ReproduceConfig
     config = make(preset=args.preset, seed=args.seed)
     metrics = experiments.reproduce(args.out, config=config, progress=not args.quiet)

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import __version__
-from .._fileio import atomic_write_text, read_json
+from .._fileio import atomic_write_text, is_schema_version, read_json
 from .._validation import as_inputs, as_signal, check_choice, check_scalar
 from ..errors import DivergenceError, InputError, ModelFileError, TermSyntaxError
 from ..plants.base import CompiledPlant, Plant
@@ -377,7 +377,7 @@ class PolynomialNARX:
         if data.get("format") != MODEL_FORMAT:
             raise ModelFileError(f"{source}: not a hystnarx model (format {data.get('format')!r})")
         version = data.get("schema_version")
-        if version != SCHEMA_VERSION:
+        if not is_schema_version(version, SCHEMA_VERSION):
             raise ModelFileError(
                 f"{source}: schema version {version!r} is not supported (this hystnarx reads "
                 f"version {SCHEMA_VERSION})"
@@ -394,18 +394,22 @@ class PolynomialNARX:
                 raise ModelFileError(
                     f"{source}: terms[{i}] coefficient {c!r} is not a finite number"
                 )
+            if not isinstance(row["term"], str):
+                raise ModelFileError(f"{source}: terms[{i}] term {row['term']!r} is not text")
+            e = row.get("err")
+            if e is not None and (isinstance(e, bool) or not isinstance(e, (int, float))
+                                  or not math.isfinite(e)):
+                raise ModelFileError(f"{source}: terms[{i}] err {e!r} is not a finite number")
             terms.append(row["term"])
             coefs.append(float(c))
-            errs.append(row.get("err"))
+            errs.append(e)
         err = None if any(e is None for e in errs) else errs
+        n_inputs = data.get("n_inputs")
+        if n_inputs is not None and (type(n_inputs) is not int or n_inputs < 1):
+            raise ModelFileError(f"{source}: n_inputs {n_inputs!r} is not a positive integer")
+        metadata = _checked_metadata(data.get("metadata"), source)
         try:
-            return cls(
-                terms,
-                coefs,
-                n_inputs=data.get("n_inputs"),
-                err=err,
-                metadata=data.get("metadata") or {},
-            )
+            return cls(terms, coefs, n_inputs=n_inputs, err=err, metadata=metadata)
         except (TermSyntaxError, InputError) as exc:
             raise ModelFileError(f"{source}: {exc}") from None
 
@@ -440,6 +444,22 @@ class PolynomialNARX:
         )
 
     __hash__ = None  # type: ignore[assignment]
+
+
+def _checked_metadata(metadata: Any, source: str) -> dict[str, Any]:
+    """The ``metadata`` object of a model file, with the fields hystnarx reads checked."""
+    if metadata is None:
+        return {}
+    if not isinstance(metadata, dict):
+        raise ModelFileError(f"{source}: 'metadata' must be a JSON object, got "
+                             f"{type(metadata).__name__}")
+    scale = metadata.get("output_scale")
+    if scale is not None and (isinstance(scale, bool) or not isinstance(scale, (int, float))
+                              or not 0 <= scale <= 1e12):
+        # it sets the divergence limit of free-run simulation (1e6 x scale)
+        raise ModelFileError(f"{source}: metadata.output_scale {scale!r} is not a number "
+                             "between 0 and 1e12")
+    return metadata
 
 
 def _is_noise(t: Term) -> bool:

@@ -1,7 +1,8 @@
 """The paper's electronic circuit with rate-independent hysteresis, as a simulated plant.
 
 The schematic of the paper (Fig. 3) is not available; this module implements the
-reconstruction of ``READING.md`` §5 (see ``docs/circuit.md`` for the full discussion):
+reconstruction of the paper's circuit from its Table 1 and eq. 17 (``docs/circuit.md`` has
+the full discussion):
 
 .. math::
 
@@ -80,6 +81,7 @@ from scipy.linalg import expm
 from .._validation import as_signal, check_choice, check_scalar
 from ..errors import ConvergenceError, InputError
 from .base import CompiledPlant, Plant
+from .presets import DEFAULT_PRESET, PRESETS
 
 __all__ = [
     "PRESETS",
@@ -93,18 +95,6 @@ __all__ = [
 
 #: Sample rate (Hz) at which the paper's eq. 17 is read in sample time.
 PAPER_FS = 800.0
-
-#: Preset name → one-line description.
-#: The preset :class:`HystereticCircuit` and :func:`dc_characteristic` use by default.
-DEFAULT_PRESET = "paper-dynamics"
-PRESETS: dict[str, str] = {
-    "table1": "Table 1 component values; output stage the series R8-L2-C2 (1.78 kHz, "
-    "invisible at 800 Hz)",
-    "paper-dynamics": "hysteresis stage as table1; output stage eq. 17 read in sample time "
-    "at 800 Hz (~30 Hz, zeta ~0.30, DC gain 0.996)",
-    "diode-backlash": "variant: C1 charged through R1 and an anti-parallel Schottky pair "
-    "(0.3 V dead band, a play operator) instead of the NIC; output stage as paper-dynamics",
-}
 
 #: Dead band (V) of the ``"diode-backlash"`` preset: forward voltage of a Schottky pair.
 BACKLASH_DEADBAND = 0.3
