@@ -707,6 +707,11 @@ def load_signals(
     return tuple(record.columns.values())
 
 
+def _spreadsheet_safe(name: str) -> str:
+    """A header cell a spreadsheet will not run as a formula: ``'`` before = + - @ tab CR."""
+    return "'" + name if name[:1] in ("=", "+", "-", "@", "\t", "\r") else name
+
+
 def save_columns(
     path: str | Path,
     columns: Mapping[str, ArrayLike],
@@ -726,7 +731,9 @@ def save_columns(
     columns : mapping of str to array_like
         Column name → 1-D signal, all of the same length (e.g. ``{"u": u}`` for the
         compensated input x1 of eq. 16). Names may not look like numbers, or the header
-        would read back as data.
+        would read back as data. A name starting with ``=``, ``+``, ``-``, ``@``, a tab or a
+        carriage return is written with a leading ``'`` so that spreadsheets do not run it
+        as a formula.
     fs : float, optional
         Sample rate in Hz, written as a ``# fs = … Hz`` first line.
     allow_nonfinite : bool
@@ -756,7 +763,7 @@ def save_columns(
     if fs is not None:
         fs = check_scalar(fs, "fs", positive=True)
     header = io.StringIO()
-    csv.writer(header, lineterminator="\n").writerow(arrays)
+    csv.writer(header, lineterminator="\n").writerow(_spreadsheet_safe(n) for n in arrays)
     rows = np.column_stack(list(arrays.values())).tolist()
     with atomic_write(path) as fh:
         if fs is not None:

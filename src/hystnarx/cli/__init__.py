@@ -43,6 +43,7 @@ import contextlib
 import importlib
 import json
 import os
+import re
 import signal
 import sys
 import threading
@@ -71,6 +72,17 @@ for _group in COMMAND_GROUPS:
 # ============================================================================ the parser
 
 
+# Option values argparse must not take for options: negative numbers in any float spelling
+# (-1e3, -.5, -inf, -nan) and comma lists of them (--order -1,0).
+_NUMBER = r"(?:(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?|inf(?:inity)?|nan)"
+_NEGATIVE_VALUE = re.compile(rf"^-{_NUMBER}(?:\s*,\s*[+-]?{_NUMBER})*$", re.IGNORECASE)
+
+
+def _accept_negative_values(parser: argparse.ArgumentParser) -> None:
+    # argparse's own pattern knows only -12 and -1.5; no option of ours looks like a number
+    parser._negative_number_matcher = _NEGATIVE_VALUE  # type: ignore[attr-defined]
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``hystnarx`` command (one subparser per command)."""
     common = argparse.ArgumentParser(add_help=False)
@@ -97,6 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
         )
         cmd.configure(p)
         p.set_defaults(run=cmd.run)
+        _accept_negative_values(p)
+    _accept_negative_values(parser)
     return parser
 
 

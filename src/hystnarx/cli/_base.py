@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -80,11 +81,44 @@ def _one_line(message: object) -> str:
     return " ".join(str(message).split())
 
 
+#: Library argument names a command-line user never typed, and what they are.
+_PLAIN_NAMES = {
+    "y_hat": "the simulated output",
+    "y_sim": "the simulated output",
+    "y_true": "the measured output",
+    "v": "the controller output (the compensator's reference)",
+    "u": "the plant input",
+    "y_initial": "the initial output values",
+    "path": "the output file",
+    "fs": "--fs",
+}
+# the temporary file beside an output file: ".NAME.xxxxxxxx.tmp" -> NAME
+_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]{6,12}\.tmp$")
+# numpy's advice to load pickled arrays, never passed on
+_PICKLE_ADVICE = re.compile(r"(allow_pickle|pickle)", re.IGNORECASE)
+
+
+def _plain_filename(filename: object) -> str:
+    p = Path(str(filename))
+    m = _TEMPORARY.match(p.name)
+    return str(p.with_name(m["name"])) if m else str(p)
+
+
 def _describe(exc: BaseException) -> str:
-    """One-line description of an expected failure."""
+    """One-line description of an expected failure, in the command line's words.
+
+    Library argument names (``y_hat``, ``v``) become plain words, a temporary file's name
+    becomes the output file it stood for, and advice about pickled data is left out.
+    """
     if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
-        return f"{exc.filename}: {exc.strerror}"
-    text = _one_line(exc)
+        return f"{_plain_filename(exc.filename)}: {exc.strerror}"
+    if isinstance(exc, InputError) and exc.argument in _PLAIN_NAMES:
+        text = f"{_PLAIN_NAMES[exc.argument]}: {_one_line(exc.problem)}"
+    else:
+        text = _one_line(exc)
+    if _PICKLE_ADVICE.search(text):
+        text = _PICKLE_ADVICE.split(text, maxsplit=1)[0].rstrip(" (;,:.")
+        text = (text + " " if text else "") + "(holds Python objects, which are never read)"
     return text or type(exc).__name__
 
 

@@ -22,6 +22,10 @@ from ._base import (
 
 # ------------------------------------------------------------------------------- analyze
 
+#: Largest |x̄| ``analyze --x-range`` accepts: beyond, squares and products of the model's
+#: terms leave the float range.
+X_RANGE_LIMIT = 1e100
+
 
 def _configure_analyze(p: argparse.ArgumentParser) -> None:
     p.add_argument("model", help="model file")
@@ -62,6 +66,9 @@ def _x_range(model: Any, given: Sequence[float] | None, input: int) -> tuple[flo
                                           f"range of input x{input})") from None
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         raise InputError("--x-range", f"needs finite LO < HI, got {lo:g} {hi:g}")
+    if max(abs(lo), abs(hi)) > X_RANGE_LIMIT:
+        raise InputError("--x-range", f"must lie within ±{X_RANGE_LIMIT:g} (polynomial terms "
+                                      f"overflow beyond), got {lo:g} {hi:g}")
     return lo, hi
 
 

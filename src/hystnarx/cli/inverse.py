@@ -11,6 +11,7 @@ from typing import Any
 from ..errors import InputError, ModelFileError
 from ._base import (
     _UI,
+    CLIError,
     _add_sampling,
     _check_out,
     _command,
@@ -83,6 +84,8 @@ def _configure_import_sysidentpy(p: argparse.ArgumentParser) -> None:
 
 
 def _read_sysidentpy_codes(path: str) -> tuple[Any, Any]:
+    import zipfile
+
     import numpy as np
 
     from .._fileio import read_json
@@ -93,16 +96,61 @@ def _read_sysidentpy_codes(path: str) -> tuple[Any, Any]:
             raise ModelFileError(f"{path}: expected a JSON object with final_model and theta")
     else:
         try:
-            with np.load(path) as npz:
+            npz = np.load(path, allow_pickle=False)
+            if not hasattr(npz, "files"):
+                raise ModelFileError(f"{path}: a single NumPy array (.npy), not an NPZ "
+                                     "archive with final_model and theta")
+            with npz:
                 data = {k: npz[k] for k in npz.files}
         except FileNotFoundError:
             raise ModelFileError(f"{path}: no such file") from None
-        except (OSError, ValueError) as exc:
-            raise ModelFileError(f"{path}: not an NPZ file ({exc})") from None
+        except ModelFileError:
+            raise
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+            why = ("holds Python objects, which are never read" if "pickle" in str(exc)
+                   else "empty, truncated or not NumPy data")
+            raise ModelFileError(f"{path}: not a readable NPZ archive ({why})") from None
     missing = [k for k in ("final_model", "theta") if k not in data]
     if missing:
         raise ModelFileError(f"{path}: missing {', '.join(missing)} (has {', '.join(data)})")
-    return data["final_model"], data["theta"]
+    return _checked_codes(data["final_model"], data["theta"], path)
+
+
+#: Largest SysIdentPy lag and input number accepted on import (codes 1000·var + lag).
+MAX_SYSIDENTPY_LAG = 999
+MAX_SYSIDENTPY_INPUTS = 100
+
+
+def _checked_codes(codes: Any, theta: Any, path: str) -> tuple[Any, Any]:
+    """final_model as a 2-D integer array of valid codes, theta as finite real floats."""
+    import numpy as np
+
+    try:
+        c = np.asarray(codes)
+        t = np.asarray(theta)
+    except (ValueError, TypeError):
+        raise ModelFileError(f"{path}: final_model and theta must be numeric arrays") from None
+    if c.ndim == 1:
+        c = c[None, :]
+    if c.ndim != 2 or c.size == 0:
+        raise ModelFileError(f"{path}: final_model must be a non-empty 2-D code matrix, "
+                             f"got shape {c.shape}")
+    if c.dtype.kind not in "iuf" or t.dtype.kind not in "iuf":
+        kind = "complex" if "c" in (c.dtype.kind, t.dtype.kind) else "non-numeric"
+        raise ModelFileError(f"{path}: final_model and theta must be real numbers, got {kind} "
+                             "values")
+    if c.dtype.kind == "f" and not (np.all(np.isfinite(c)) and np.all(c == np.round(c))):
+        raise ModelFileError(f"{path}: final_model codes must be integers")
+    top = 1000 * (MAX_SYSIDENTPY_INPUTS + 1) + MAX_SYSIDENTPY_LAG
+    if np.any(c < 0) or np.any(c > top):
+        raise ModelFileError(
+            f"{path}: final_model codes must be 0 or 1000·var + lag with var ≤ "
+            f"{MAX_SYSIDENTPY_INPUTS + 1} and lag ≤ {MAX_SYSIDENTPY_LAG}, got "
+            f"{c.max() if np.any(c > top) else c.min():g}")
+    t = t.astype(np.float64).reshape(-1)
+    if not np.all(np.isfinite(t)):
+        raise ModelFileError(f"{path}: theta must be finite numbers")
+    return c.astype(np.int64), t
 
 
 @_command(
@@ -114,16 +162,24 @@ def _read_sysidentpy_codes(path: str) -> tuple[Any, Any]:
     configure=_configure_import_sysidentpy,
 )
 def _run_import_sysidentpy(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
+    import numpy as np
+
     from ..narx.interop import from_sysidentpy
 
     out = _check_out(args.out, "-o")
     codes, theta = _read_sysidentpy_codes(args.codes)
     mapping = {}
+    used = {int(v) // 1000 - 1 for v in np.asarray(codes).reshape(-1) if int(v) >= 2000}
     for item in _split_list(args.input_signals, "--input-signals") if args.input_signals else []:
         key, sep, sig = item.partition("=")
-        if not sep or not key.strip().isdigit():
+        if not sep or not key.strip().isdigit() or not sig.strip():
             raise InputError("--input-signals", f"{item!r} is not J=SIGNAL")
-        mapping[int(key)] = sig.strip()
+        j = int(key)
+        if j not in used:
+            raise InputError("--input-signals", f"SysIdentPy input {j} does not occur in the "
+                                                f"model (its inputs: "
+                                                f"{', '.join(map(str, sorted(used))) or 'none'})")
+        mapping[j] = sig.strip()
     model = from_sysidentpy(codes, theta, input_signals=mapping)
     model.save(out)
     ui.say(model.summary())
@@ -183,6 +239,12 @@ def _run_compensate(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     counts = {f.name.lower(): int(np.count_nonzero(flags & f.value)) for f in
               (InverseFlag.GUARDED, InverseFlag.CLIPPED, InverseFlag.INCONSISTENT)}
     counts["ok"] = int(np.count_nonzero(flags == 0))
+    if counts["ok"] == 0:
+        raise CLIError(
+            f"no sample of {record.source} could be compensated (flags: "
+            + ", ".join(f"{k} {v}" for k, v in counts.items() if k != "ok")
+            + "); is the reference within the model's output range"
+            + (" and the actuator limits wide enough?" if counts["clipped"] else "?"))
     names = model.metadata.get("inputs")
     u_name = (names[comp.input - 1] if isinstance(names, list) and len(names) >= comp.input
               else f"x{comp.input}")

@@ -196,6 +196,9 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         from ..narx.model import paper_model
 
         model = paper_model() if args.model is None else _load_model(args.model)
+        if model.n_inputs != 1:
+            raise InputError("--model", f"the closed loop needs a single-input model; "
+                                        f"{args.model} has {model.n_inputs} inputs")
         compensator = InverseCompensator(model, sign_mode=args.sign_mode, u_min=args.u_min,
                                          u_max=args.u_max)
     plant = _loop_plant(args.plant, fs, args.daq)

@@ -412,6 +412,11 @@ class PolynomialNARX:
             return cls(terms, coefs, n_inputs=n_inputs, err=err, metadata=metadata)
         except (TermSyntaxError, InputError) as exc:
             raise ModelFileError(f"{source}: {exc}") from None
+        except (ValueError, OverflowError) as exc:  # e.g. a lag of thousands of digits
+            text = " ".join(str(exc).split(";")[0].split())
+            raise ModelFileError(f"{source}: invalid model ({text})") from None
+        except MemoryError:
+            raise ModelFileError(f"{source}: the model is too large to build") from None
 
     def to_json(self) -> str:
         """The model as indented JSON text."""
