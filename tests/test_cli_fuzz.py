@@ -398,3 +398,26 @@ def test_real_exit_statuses(d):
     for argv, status in cases:
         proc = run_cli(*argv, "-q", cwd=d)
         check(proc.returncode, proc.stderr, "ok" if status == 0 else "err")
+
+
+def test_messages_speak_the_users_language(d, capsys):
+    import pickle
+
+    from hystnarx.cli._base import _describe
+    from hystnarx.errors import DataFileError, InputError
+
+    with open(d / "pickled.npz", "wb") as fh:
+        pickle.dump({"u": [1.0, 2.0]}, fh)
+    rc, _, err = run(capsys, "simulate", d / "model.json", d / "pickled.npz", "--input", "u",
+                     "-q")
+    check(rc, err, "err")
+    assert "unsafely" not in err and "pickle.load" not in err and "allow_pickle" not in err
+    numpy_advice = DataFileError("x.npz: This file contains pickled (object) data. If you "
+                                 "trust the file you can load it unsafely using the "
+                                 "`allow_pickle=` keyword argument or `pickle.load()`.")
+    assert "unsafely" not in _describe(numpy_advice)
+    assert _describe(OSError(28, "No space left on device", "/a/.out.csv.k2j3h4_a.tmp")) == \
+        "/a/out.csv: No space left on device"
+    assert _describe(InputError("y_hat", "contains NaN at sample 3")) == \
+        "the simulated output: contains NaN at sample 3"
+    assert not _describe(InputError("v", "contains NaN")).startswith("v:")

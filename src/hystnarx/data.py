@@ -413,7 +413,10 @@ def _read_npz(path: Path) -> _Table:
     try:
         archive = np.load(path, allow_pickle=False)
     except Exception as exc:  # numpy raises many kinds on a corrupt archive
-        raise _fail(path, f"is not a readable NPZ archive ({type(exc).__name__}: {exc})") from None
+        # numpy's own text may advise loading pickles "unsafely": never passed on
+        why = ("it holds pickled Python objects, which are never read" if "pickle" in str(exc)
+               else "empty, truncated or not NumPy data")
+        raise _fail(path, f"is not a readable NPZ archive ({why})") from None
     if not isinstance(archive, np.lib.npyio.NpzFile):
         raise _fail(path, "holds a single .npy array, not an .npz archive of named arrays")
     raw: dict[str, Any] = {}
@@ -422,7 +425,7 @@ def _read_npz(path: Path) -> _Table:
             try:
                 raw[key] = archive[key]
             except ValueError:
-                raw[key] = "holds Python objects, which are not read (allow_pickle=False)"
+                raw[key] = "holds Python objects, which are never read"
             except Exception as exc:
                 raise _fail(path, f"array {key!r} is unreadable ({exc})") from None
     if not raw:

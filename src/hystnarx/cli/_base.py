@@ -95,7 +95,8 @@ _PLAIN_NAMES = {
 # the temporary file beside an output file: ".NAME.xxxxxxxx.tmp" -> NAME
 _TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]{6,12}\.tmp$")
 # numpy's advice to load pickled arrays, never passed on
-_PICKLE_ADVICE = re.compile(r"(allow_pickle|pickle)", re.IGNORECASE)
+_PICKLE_ADVICE = re.compile(r"(?:If you trust|load it unsafely|allow_pickle|pickle\.load)",
+                            re.IGNORECASE)
 
 
 def _plain_filename(filename: object) -> str:
