@@ -421,3 +421,19 @@ def test_messages_speak_the_users_language(d, capsys):
     assert _describe(InputError("y_hat", "contains NaN at sample 3")) == \
         "the simulated output: contains NaN at sample 3"
     assert not _describe(InputError("v", "contains NaN")).startswith("v:")
+
+
+def test_plants_lists_every_builtin_plant_and_presets_come_from_one_table(capsys):
+    from hystnarx.plants import available_plants
+    from hystnarx.plants.presets import PRESETS
+
+    rc, out, err = run(capsys, "plants", "--json")
+    check(rc, err, "ok")
+    names = {row["name"] for row in json.loads(out)["plants"]}
+    assert set(available_plants()) <= names
+    assert {"prandtl-ishlinskii", "bouc-wen-actuator", "backlash"} <= names
+    assert {f"circuit:{p}" for p in PRESETS} <= names
+    code = ("import sys; from hystnarx.cli import build_parser; build_parser(); "
+            "print('numba' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.stdout.strip() == "False", proc.stderr
