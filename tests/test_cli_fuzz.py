@@ -275,6 +275,16 @@ def test_option_values(d, capsys):
         for internal in ("other_inputs", "y_hat:", ".tmp"):
             assert internal not in err, err
     assert not (d / "u_huge.csv").exists()
+    # errors name the option the user typed, not the library argument behind it
+    for argv, option in ((["tf-identify", data, "--input", "u", "--output", "y", "--order",
+                           "-1,0"], "--order"),
+                         (["tf-identify", data, "--input", "u", "--output", "y", "--delay",
+                           "-1e9"], "--delay"),
+                         (["identify", data, "--input", "u", "--output", "y", "--fs", "-inf"],
+                          "--fs")):
+        rc, _, err = run(capsys, *argv, "-q")
+        check(rc, err, "err")
+        assert f"error: {option}:" in err, err
     u = np.loadtxt(d / "u.csv", delimiter=",", skiprows=2)
     assert np.all(np.isfinite(u))
 
@@ -303,6 +313,7 @@ def test_special_output_files_are_never_replaced(d, capsys):
         assert _fileio._existing_kind(Path("/dev/full"), "-o") == "stream"
         rc, _, err = run(capsys, *sim, "/dev/full")
         check(rc, err, "err")
+        assert "/dev/full: No space left on device" in err, err
         assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
     # a socket: refused, left alone
     sock_path = d / "out.sock"

@@ -129,22 +129,34 @@ def atomic_write(
     if "b" not in mode and encoding is None:
         encoding = "utf-8"
     if _existing_kind(target, name) == "stream":
-        with open(target, mode, encoding=encoding) as fh:
+        with _named_errors(target, None), open(target, mode, encoding=encoding) as fh:
             yield fh
         return
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
     with _registered(tmp):
         try:
-            with os.fdopen(fd, mode, encoding=encoding) as fh:
-                yield fh
-            os.chmod(tmp, 0o666 & ~_umask())
-            with signals_deferred():
-                os.replace(tmp, target)
-                _TEMPORARIES.pop(tmp, None)
+            with _named_errors(target, tmp):
+                with os.fdopen(fd, mode, encoding=encoding) as fh:
+                    yield fh
+                os.chmod(tmp, 0o666 & ~_umask())
+                with signals_deferred():
+                    os.replace(tmp, target)
+                    _TEMPORARIES.pop(tmp, None)
         except BaseException:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(tmp)
             raise
+
+
+@contextlib.contextmanager
+def _named_errors(target: Path, tmp: str | None) -> Iterator[None]:
+    """An OS error while writing (disk full, …) names the output file, not a temporary."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is None or (tmp is not None and str(exc.filename) == tmp):
+            raise OSError(exc.errno, exc.strerror or str(exc), str(target)) from None
+        raise
 
 
 def check_output_folder(

@@ -108,7 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
             formatter_class=argparse.RawDescriptionHelpFormatter, allow_abbrev=False,
         )
         cmd.configure(p)
-        p.set_defaults(run=cmd.run)
+        p.set_defaults(run=cmd.run, option_names=frozenset(
+            s for action in p._actions for s in action.option_strings))
         _accept_negative_values(p)
     _accept_negative_values(parser)
     return parser
@@ -199,7 +200,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
     except (HystnarxError, OSError) as exc:
         if debug:
             raise
-        print(f"{PROG}: error: {_describe(exc)}", file=sys.stderr)
+        print(f"{PROG}: error: {_describe(exc, args.option_names)}", file=sys.stderr)
         return 2
     except Exception as exc:
         if debug:

@@ -105,15 +105,19 @@ def _plain_filename(filename: object) -> str:
     return str(p.with_name(m["name"])) if m else str(p)
 
 
-def _describe(exc: BaseException) -> str:
+def _describe(exc: BaseException, options: frozenset[str] = frozenset()) -> str:
     """One-line description of an expected failure, in the command line's words.
 
-    Library argument names (``y_hat``, ``v``) become plain words, a temporary file's name
-    becomes the output file it stood for, and advice about pickled data is left out.
+    Library argument names become the command's option when it has one (``order`` →
+    ``--order``) or plain words (``y_hat``, ``v``), a temporary file's name becomes the
+    output file it stood for, and advice about pickled data is left out.
     """
     if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
         return f"{_plain_filename(exc.filename)}: {exc.strerror}"
-    if isinstance(exc, InputError) and exc.argument in _PLAIN_NAMES:
+    option = ("--" + exc.argument.replace("_", "-")) if isinstance(exc, InputError) else ""
+    if option in options:
+        text = f"{option}: {_one_line(exc.problem)}"
+    elif isinstance(exc, InputError) and exc.argument in _PLAIN_NAMES:
         text = f"{_PLAIN_NAMES[exc.argument]}: {_one_line(exc.problem)}"
     else:
         text = _one_line(exc)
