@@ -267,6 +267,9 @@ def test_option_values(d, capsys):
         (["loop", "--sample-rate", "-inf", "--duration", "0.05"], "err"),
         (["loop", "--kp", "-1e-3", "--duration", "0.05"], "any"),
         (["loop", "--model", d / "two_inputs.json", "--duration", "0.05"], "err"),
+        (["tune", d / "tf.json", "--wc", "1e308"], "err"),  # numpy overflow warnings held
+        (["tune", d / "tf.json", "--wc", "-inf"], "err"),
+        (["tune", d / "tf.json", "--pm", "nan"], "err"),
     ]
     for argv, expect in cases:
         rc, _, err = run(capsys, *argv, "-q")

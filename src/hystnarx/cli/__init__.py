@@ -187,13 +187,23 @@ def _main(argv: Sequence[str] | None = None) -> int:
         return 2
     ui = _UI(json_mode=args.json, quiet=args.quiet, stdout=sys.stdout, stderr=sys.stderr)
 
+    # numpy's floating-point RuntimeWarnings ("overflow encountered in multiply") speak of
+    # internals: held back, shown once each after a success, dropped when an error follows
+    # (whose one line says what went wrong)
+    held: dict[str, None] = {}
+
     def show_warning(message, category, filename, lineno, file=None, line=None):
-        ui.warn(f"{message}")
+        if issubclass(category, RuntimeWarning) and "encountered in" in str(message):
+            held[str(message)] = None
+        else:
+            ui.warn(f"{message}")
 
     try:
         with warnings.catch_warnings():
             warnings.showwarning = show_warning
             result = args.run(args, ui)
+        for message in held:
+            ui.warn(f"numerical: {message}")
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130

@@ -91,6 +91,8 @@ _PLAIN_NAMES = {
     "y_initial": "the initial output values",
     "path": "the output file",
     "fs": "--fs",
+    "crossover": "--wc",
+    "phase_margin": "--pm",
 }
 # the temporary file beside an output file: ".NAME.xxxxxxxx.tmp" -> NAME
 _TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]{6,12}\.tmp$")

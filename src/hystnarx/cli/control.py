@@ -5,6 +5,7 @@ system (eq. 17), PID.
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 from typing import Any
 
@@ -147,6 +148,9 @@ def _run_tune(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     from ..control import tuning
 
     out = _check_out(args.out, "-o")
+    for option, value in (("--wc", args.wc), ("--pm", args.pm), ("--tau-c", args.tau_c)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise InputError(option, f"must be a positive number, got {value:g}")
     result: dict[str, Any] = {"command": "tune", "rule": args.rule,
                               "controller": args.controller}
     if Path(args.plant).suffix.lower() == ".json":
