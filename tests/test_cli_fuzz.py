@@ -305,6 +305,7 @@ def test_input_names_cannot_become_spreadsheet_formulas(d, capsys):
     assert not any(c.strip('"').startswith(("=", "+", "-", "@")) for c in cells), header
 
 
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX special files")
 def test_special_output_files_are_never_replaced(d, capsys):
     from hystnarx import _fileio
 
@@ -362,9 +363,10 @@ def test_reproduce_refuses_a_folder_that_is_not_a_report(d, capsys, monkeypatch)
     assert (mine / "thesis.tex").read_text() == "precious"
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_random_model_mutations(d, capsys, seed):
-    """Seeded random mutations of a valid model file: exit 0 with finite output, or 2."""
+@pytest.mark.parametrize("command, seed", [("simulate", 0), ("simulate", 1), ("simulate", 2),
+                                           ("compensate", 3), ("analyze", 4), ("invert", 5)])
+def test_random_model_mutations(d, capsys, command, seed):
+    """Seeded random mutations of a valid model file: exit 0 with a right result, or 2."""
     rng = np.random.default_rng(seed)
     pool = ["abc", "", [1, 2], {}, None, True, False, -1, 0, 0.5, 1e308, 1e9, "@INF@",
             "@NAN@", "@BIG@", "@HUGE@", [[[]]], "y[k-1]", "x9[k-1]", "@DEEP@"]
@@ -372,6 +374,7 @@ def test_random_model_mutations(d, capsys, seed):
              ("terms", 1, "term"), ("terms", 2, "coefficient"), ("terms", 3, "err"),
              ("metadata",), ("metadata", "inputs"), ("metadata", "output_scale"),
              ("metadata", "input_range"), ("metadata", "fs")]
+    statuses = []
     for i in range(20):
         data = valid_model_dict()
         for _ in range(int(rng.integers(1, 3))):
@@ -385,12 +388,19 @@ def test_random_model_mutations(d, capsys, seed):
                 pass
         p = d / f"mut_{seed}_{i}.json"
         p.write_text(dump(data))
-        rc, out, err = run(capsys, "simulate", p, d / "data.csv", "--input", "u", "--json",
-                           "-q")
+        argv = MODEL_COMMANDS[command](d, p)
+        if command == "simulate":
+            argv += ["--json"]
+        rc, out, err = run(capsys, *argv)
         check(rc, err, "any")
-        if rc == 0:
+        statuses.append(rc)
+        if rc == 0 and command == "simulate":
             res = json.loads(out)
             assert res["y_sim_max"] is not None and np.isfinite(res["y_sim_max"])
+        if rc == 0 and command == "compensate":
+            u = np.loadtxt(d / "u.csv", delimiter=",", skiprows=2)
+            assert u.shape[0] == 400 and np.all(np.isfinite(u))
+    assert 0 in statuses and 2 in statuses, statuses  # both paths exercised
 
 
 def run_cli(*args: object, cwd: Path) -> subprocess.CompletedProcess:

@@ -24,6 +24,8 @@ import pytest
 from hystnarx.data import save_columns
 from hystnarx.narx.model import paper_model
 
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+
 MESSAGE = {signal.SIGINT: "hystnarx: interrupted (SIGINT)",
            signal.SIGTERM: "hystnarx: interrupted (SIGTERM)"}
 

@@ -83,6 +83,7 @@ def test_remove_temporaries_removes_what_is_being_written(tmp_path):
     assert not (tmp_path / "out.csv").exists()
 
 
+@pytest.mark.skipif(not hasattr(socket, "AF_UNIX"), reason="POSIX special files")
 def test_special_targets(tmp_path):
     sock = tmp_path / "s.sock"
     with socket.socket(socket.AF_UNIX) as s:

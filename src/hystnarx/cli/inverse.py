@@ -247,6 +247,7 @@ def _run_compensate(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
             + (" and the actuator limits wide enough?" if counts["clipped"] else "?"))
     names = model.metadata.get("inputs")
     u_name = (names[comp.input - 1] if isinstance(names, list) and len(names) >= comp.input
+              and isinstance(names[comp.input - 1], str) and names[comp.input - 1].strip()
               else f"x{comp.input}")
     if u_name in record.names or u_name == "flags":
         u_name = "u"
