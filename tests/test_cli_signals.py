@@ -150,13 +150,16 @@ def test_sigint_while_reproduce_writes_keeps_the_old_report(long_record):
         seen = wait_for(proc, "writing the report")
         time.sleep(rng.uniform(0.0, 1.0))
         rc, lines = interrupt(proc, signal.SIGINT, seen)
-        if rc == 0:  # the swap was done before the signal: a whole new report
+        assert not leftovers(root)
+        new = (out / "metrics.json").read_text() != '{"old": true}\n'
+        if new:  # the swap was done before the signal: a whole new report, nothing old
+            assert rc in (0, 130)
             assert (out / "report.html").read_text() != "<p>old</p>\n"
+            assert len(list(out.glob("*.png"))) > 3
             break
         assert_interrupted(rc, lines, signal.SIGINT)
         assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "report.html"]
-        assert (out / "metrics.json").read_text() == '{"old": true}\n'
-        assert not leftovers(root)
+        assert (out / "report.html").read_text() == "<p>old</p>\n"
 
 
 def test_sigterm_during_a_large_output_write(long_record):
