@@ -24,7 +24,10 @@ LAYER = {
     "control": 1, "closedloop": 6,
     "plotting": 7, "report": 7, "experiments": 7,
     "cli": 8, "cli._base": 8, "cli.models": 8, "cli.analyze": 8, "cli.inverse": 8,
-    "cli.control": 8, "cli.loop": 8, "__main__": 8,
+    "cli.control": 8, "cli.loop": 8, "cli.design": 8, "__main__": 8,
+    "control.loopquality": 1, "plants.callable": 2,
+    "design": 7, "design.compensation": 6, "design.simulate": 6, "design.result": 6,
+    "design.procedure": 6,
 }
 
 

@@ -55,6 +55,10 @@ _LAZY = {
     "DAQ": "plants",
     "BoucWen": "plants",
     "reproduce": "experiments",
+    "design_loop": "design",
+    "LoopDesign": "design",
+    "Plant": "plants",
+    "CallablePlant": "plants.callable",
 }
 
 

@@ -87,6 +87,17 @@ class Plant(ABC):
             raise InputError("u", f"must be finite, got {u}")
         return float(c.step(c.params, c.state, u))
 
+    @staticmethod
+    def from_callable(plant: object, *, fs: float | None = None, u_min: float | None = None,
+                      u_max: float | None = None) -> Plant:
+        """Wrap any object with ``reset()`` and ``step(u) -> y`` (slow path).
+
+        See :class:`~hystnarx.plants.callable.CallablePlant`: one Python call per sample.
+        """
+        from .callable import CallablePlant
+
+        return CallablePlant(plant, fs=fs, u_min=u_min, u_max=u_max)
+
     def simulate(self, u: ArrayLike) -> np.ndarray:
         """Simulate from the reset state; ``y[0]`` is the initial output (see module doc)."""
         u = as_signal(u, "u")

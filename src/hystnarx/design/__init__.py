@@ -1,0 +1,23 @@
+"""Loop design: from a plant or a measurement to a tuned, verified, compensated loop.
+
+:func:`design_loop` runs excitation → identification for compensation → inverse →
+identification of the system the PID sees (the loop's delay inside) → PID tuning with a
+stated goal → closed-loop verification, for the paper's series structure (Fig. 5) or the
+feed-forward + feedback structure; :class:`LoopDesign` holds every intermediate.
+"""
+
+from .compensation import CompensationModel, identify_for_compensation
+from .procedure import design_loop, loop_input
+from .result import LoopDesign, LoopVerification, TuningRecord
+from .simulate import run_loop
+
+__all__ = [
+    "CompensationModel",
+    "LoopDesign",
+    "LoopVerification",
+    "TuningRecord",
+    "design_loop",
+    "identify_for_compensation",
+    "loop_input",
+    "run_loop",
+]

@@ -1,0 +1,459 @@
+"""From a plant or a measurement to a tuned, verified loop in one call: :func:`design_loop`.
+
+Stages (each recorded in the returned :class:`~hystnarx.design.result.LoopDesign`):
+
+1. **Excitation** of the plant over its input range (low-pass noise around the middle of the
+   range, :func:`~hystnarx.signals.filtered_noise`, cut-off ``fs/100``) — or the recorded
+   data.
+2. **Identification for compensation**
+   (:func:`~hystnarx.design.compensation.identify_for_compensation`) and the analytical
+   **inverse** (eq. 16, :class:`~hystnarx.inverse.InverseCompensator`).
+3. **Excitation and identification of the system the PID sees**, the excitation proposed by
+   :func:`~hystnarx.control.excitation_for_tf`:
+
+   * series structure (Fig. 5): the compensator driven by a reference ``r``; the PID output
+     at ``k`` stands for the reference ``L = lead`` samples ahead, so the TF is identified
+     from the *shifted* reference :func:`loop_input` ``(r, L)`` to ``y``, with a delay of
+     ``L`` samples held fixed;
+   * feed-forward structure and the procedure without inverse: the PID output adds to (or
+     is) the plant input, so the TF is the plant's ``u → y`` (delay estimated).
+
+4. **PID tuning** with a stated goal: ``"no-overshoot"`` (default): Skogestad's SIMC PI with
+   the closed-loop time constant ``τ_c`` doubled from the delay until the tuning steps
+   (levels at 35, 65, 45 % of the output range, not the verification ones) overshoot by no
+   more than ``max_overshoot_pct`` (5 %) with a margin of 1 point and without a limit cycle;
+   ``"phase-margin"``: :func:`~hystnarx.control.tune_pid` PI for ``phase_margin``;
+   ``"time-constant"``: SIMC PI for the given ``tau_c`` (samples).
+5. **Verification** in closed loop: steps to 50, 80, 20, 60, 40, 70, 30 % of the reachable
+   output range, and ``mid + 0.35·span·sin(4πt)`` after a 0.5 s pre-roll at ``mid``;
+   overshoot, steady-state error, ripple and control effort per step
+   (:func:`~hystnarx.control.loopquality.step_quality`).
+
+The reachable output range is measured with a slow triangle (two 4 s periods) over the
+input range: the extremes of the second period. With recorded data it is the 1–99 %
+percentile range of the output, and the identified model stands in for the plant in
+stages 3–5 (a warning says so).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_signal, check_choice, check_scalar
+from ..closedloop import LoopResult
+from ..control import PID, PIDGains, excitation_for_tf, identify_tf, simc, tune_pid
+from ..control.loopquality import step_quality
+from ..control.tf import ControlWarning
+from ..control.tuning import margins
+from ..errors import DivergenceError, HystnarxError, InputError
+from ..inverse import InverseCompensator
+from ..plants import make_plant
+from ..plants.base import Plant
+from ..plants.callable import CallablePlant
+from ..signals import filtered_noise, triangle
+from .compensation import identify_for_compensation
+from .result import LoopDesign, LoopVerification, TuningRecord
+from .simulate import run_loop
+
+__all__ = ["design_loop", "loop_input"]
+
+STRUCTURES = ("series", "feedforward")
+GOALS = ("no-overshoot", "phase-margin", "time-constant")
+#: Verification step levels as fractions of the reachable output range.
+VERIFY_LEVELS = (0.5, 0.8, 0.2, 0.6, 0.4, 0.7, 0.3)
+#: Tuning step levels (goal "no-overshoot"), fractions of the output range.
+TUNE_LEVELS = (0.35, 0.65, 0.45)
+#: Ripple above this (% of the step size) after settling counts as a limit cycle.
+RIPPLE_LIMIT_PCT = 1.0
+SINE_AMPLITUDE = 0.35
+SINE_HZ = 2.0
+PREROLL_S = 0.5
+
+
+def loop_input(reference: Any, lead: int) -> np.ndarray:
+    """The PID output that stands for ``reference`` in the series loop: ``r[k + lead]``.
+
+    ``InverseCompensator.compensate(r)`` makes ``y[k] ≈ r[k]`` by looking ``lead`` samples
+    ahead; in the loop the PID output ``v_k`` plays ``r[k + lead]``, so the compensated system
+    seen by the PID is ``v → y`` with a delay of ``lead`` samples. The last ``lead`` values
+    hold the reference's last one.
+    """
+    r = as_signal(reference, "reference")
+    lead = int(check_scalar(lead, "lead", integer=True, nonnegative=True))
+    if lead == 0:
+        return r.copy()
+    return np.concatenate([r[lead:], np.full(lead, r[-1])])
+
+
+# ----------------------------------------------------------------------------- inputs
+
+
+def _resolve(plant_or_data: Any, fs, u_min, u_max):
+    """(plant or None, (u, y) or None, fs, u_min, u_max)."""
+    data = None
+    plant = plant_or_data
+    if isinstance(plant_or_data, str):
+        plant = make_plant(plant_or_data)
+    elif isinstance(plant_or_data, tuple) and len(plant_or_data) == 2:
+        data = (as_signal(plant_or_data[0], "u", min_length=200),
+                as_signal(plant_or_data[1], "y", min_length=200))
+        if data[0].shape != data[1].shape:
+            raise InputError("plant_or_data", "u and y must have the same length")
+        plant = None
+    elif not isinstance(plant_or_data, Plant):
+        plant = CallablePlant(plant_or_data, fs=fs, u_min=u_min, u_max=u_max)
+    if plant is not None:
+        fs = getattr(plant, "fs", None) if fs is None else fs
+        rng = getattr(plant, "input_range", None)
+        if u_min is None:
+            u_min = getattr(plant, "u_min", None) if rng is None else rng[0]
+        if u_max is None:
+            u_max = getattr(plant, "u_max", None) if rng is None else rng[1]
+    elif u_min is None or u_max is None:
+        u_min = float(np.min(data[0])) if u_min is None else u_min
+        u_max = float(np.max(data[0])) if u_max is None else u_max
+    if fs is None:
+        raise InputError("fs", "is required (the plant has no fs attribute)")
+    fs = check_scalar(fs, "fs", positive=True)
+    if u_min is None or u_max is None:
+        raise InputError("u_min", "the actuator range u_min/u_max is required for this plant")
+    u_min, u_max = check_scalar(u_min, "u_min"), check_scalar(u_max, "u_max")
+    if not u_max > u_min:
+        raise InputError("u_max", f"must exceed u_min ({u_min:g}), got {u_max:g}")
+    if plant is not None and abs(float(plant.fs) - fs) > 1e-9 * fs:
+        raise InputError("fs", f"is {fs:g} Hz but the plant runs at {plant.fs:g} Hz")
+    return plant, data, fs, u_min, u_max
+
+
+def _excite(plant: Plant, lo: float, hi: float, fs: float, seconds: float, seed: int):
+    n = round(seconds * fs)
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    u = np.clip(mid + filtered_noise(n, fs=fs, cutoff=fs / 100.0, rms=half / 2.5, seed=seed),
+                lo, hi)
+    return u, plant.simulate(u)
+
+
+def _output_range(plant: Plant, lo: float, hi: float, fs: float) -> tuple[float, float]:
+    period = 4.0
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    u = mid + triangle(fs=fs, duration=2 * period, frequency=1.0 / period, amplitude=half)
+    y = plant.simulate(np.clip(u, lo, hi))
+    second = y[round(period * fs):]
+    return float(np.min(second)), float(np.max(second))
+
+
+# ----------------------------------------------------------------------------- stages
+
+
+def _with_preroll(x: np.ndarray, start: float, fs: float) -> tuple[np.ndarray, int]:
+    """``x`` after a 0.5 s ramp from ``start`` to ``x[0]`` and a 0.5 s hold (from rest)."""
+    n = round(0.5 * fs)
+    pre = np.concatenate([np.linspace(start, x[0], n), np.full(n, x[0])])
+    return np.concatenate([pre, x]), 2 * n
+
+
+def _identify_loop_tf(u: np.ndarray, y: np.ndarray, fs: float, delay: float | None):
+    """Best of a first- and a second-order fit (time unit samples), by nRMSE."""
+    best = None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ControlWarning)
+        for order in ((1, 0), (2, 1)):
+            try:
+                res = identify_tf(u, y, fs=fs, order=order, time_unit="samples",
+                                  delay=delay, max_nfev=200)
+            except HystnarxError:
+                continue
+            if not res.tf.is_stable or not res.tf.dc_gain > 0:
+                continue
+            # the second order must earn its parameters
+            if best is None or res.nrmse_ < 0.8 * best.nrmse_:
+                best = res
+    if best is None:
+        raise HystnarxError("no stable transfer function with a positive gain fits the data")
+    return best
+
+
+def _pid(gains: PIDGains, limits: tuple[float, float]) -> PID:
+    return PID(gains.kp, gains.ki, gains.kd, dt=1.0, tf=gains.tf,
+               u_min=limits[0], u_max=limits[1])
+
+
+class _Loop:
+    """What a verification run needs: plant, structure, compensator factory, limits."""
+
+    def __init__(self, plant, structure, model, lo, hi, y_range, fs):
+        self.plant, self.structure, self.model = plant, structure, model
+        self.lo, self.hi, self.fs = lo, hi, fs
+        self.y_lo, self.y_hi = y_range
+        span = self.y_hi - self.y_lo
+        if model is None:
+            self.pid_limits = (lo, hi)
+        elif structure == "series":
+            # the PID output is a wanted output: beyond the reachable range it only winds up
+            self.pid_limits = (self.y_lo - 0.05 * span, self.y_hi + 0.05 * span)
+        else:
+            self.pid_limits = (-(hi - lo), hi - lo)
+
+    def compensator(self):
+        if self.model is None:
+            return None
+        return InverseCompensator(self.model, u_min=self.lo, u_max=self.hi)
+
+    def run(self, reference: np.ndarray, gains: PIDGains) -> LoopResult:
+        span = self.y_hi - self.y_lo
+        return run_loop(self.plant, reference, pid=_pid(gains, self.pid_limits),
+                        compensator=self.compensator(), structure=self.structure,
+                        u_min=self.lo, u_max=self.hi, u_rest=0.0 if self.lo <= 0 <= self.hi
+                        else self.lo, limit=1e3 * max(1.0, abs(self.y_hi), abs(self.y_lo),
+                                                      span))
+
+    def steps(self, gains: PIDGains, levels: Sequence[float], hold: int):
+        span = self.y_hi - self.y_lo
+        targets = [self.y_lo + f * span for f in levels]
+        # pre-roll: one hold at 10 % of the range, so that no step starts at rest
+        pre = hold
+        start = self.y_lo + 0.1 * span
+        r = np.concatenate([np.full(pre, start)] + [np.full(hold, t) for t in targets])
+        try:
+            res = self.run(r, gains)
+        except DivergenceError:
+            return None, ()
+        out = []
+        previous = [start, *targets[:-1]]
+        for i, level in enumerate(targets):
+            s = pre + i * hold
+            # the step's size is the reference's change (distinct levels; the measured output
+            # before the step may sit anywhere when the previous step was not reached)
+            y_init = previous[i]
+            out.append(step_quality(res.y[s:s + hold], res.u[s:s + hold], level=level,
+                                    fs=self.fs, y_initial=y_init))
+        return res, tuple(out)
+
+
+def _hold(tau_cl: float, fs: float) -> int:
+    """Hold per step: 25 closed-loop time constants, at least 0.5 s, at most 5 s."""
+    return int(min(max(25.0 * tau_cl, 0.5 * fs), 5.0 * fs))
+
+
+def _margins(gains: PIDGains, tf) -> tuple[float, float, float]:
+    try:
+        m = margins(gains, tf)
+    except HystnarxError:
+        return math.nan, math.nan, math.nan
+    return float(m.phase_margin), float(m.gain_margin), float(m.gain_crossover)
+
+
+def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
+          max_overshoot: float) -> tuple[TuningRecord, float]:
+    """Gains for the goal; returns the record and the closed-loop time constant (samples)."""
+    if goal == "phase-margin":
+        gains, info = tune_pid(tf, controller="PI", phase_margin=phase_margin)
+        pm, gm, wc = _margins(gains, tf)
+        rule = f"tune_pid PI, phase margin {phase_margin:g}°"
+        return TuningRecord(goal, rule, gains, pm, gm, wc, (), bool(info.target_met)), \
+            1.0 / max(wc, 1e-6) if math.isfinite(wc) else 50.0
+    theta = max(float(tf.delay), 1.0)
+    if goal == "time-constant":
+        if tau_c is None:
+            raise InputError("tau_c", "is required with goal='time-constant' (samples)")
+        gains = simc(tf, controller="PI", tau_c=tau_c)
+        pm, gm, wc = _margins(gains, tf)
+        return TuningRecord(goal, f"SIMC PI, tau_c = {tau_c:g} samples", gains, pm, gm, wc), \
+            tau_c + theta
+    trials = []
+    best = None
+    tc = theta
+    for _ in range(7):
+        gains = simc(tf, controller="PI", tau_c=tc)
+        hold = _hold(tc + theta, loop.fs)
+        _, q = loop.steps(gains, TUNE_LEVELS, hold)
+        worst = max((s.overshoot_pct for s in q), default=math.inf)
+        ripple = max((s.ripple_pct for s in q), default=math.inf)
+        trials.append((float(tc), float(worst)))
+        ok = worst <= max_overshoot - 1.0 and ripple <= RIPPLE_LIMIT_PCT
+        if best is None or ok or worst < best[2]:
+            best = (gains, tc, worst)
+        if ok:
+            break
+        tc *= 2.0
+    gains, tc, worst = best
+    pm, gm, wc = _margins(gains, tf)
+    met = worst <= max_overshoot - 1.0
+    return TuningRecord(goal, f"SIMC PI, tau_c = {tc:g} samples (doubled from the delay "
+                        f"until ≤ {max_overshoot - 1:g} % overshoot on the tuning steps)",
+                        gains, pm, gm, wc, tuple(trials), met), tc + theta
+
+
+def _verify(loop: _Loop, gains: PIDGains, tau_cl: float) -> LoopVerification:
+    hold = _hold(tau_cl, loop.fs)
+    run, steps = loop.steps(gains, VERIFY_LEVELS, hold)
+    fs = loop.fs
+    mid, span = 0.5 * (loop.y_lo + loop.y_hi), loop.y_hi - loop.y_lo
+    pre = round(PREROLL_S * fs)
+    t = np.arange(round(2.0 * fs)) / fs
+    ref = np.concatenate([np.full(pre, mid),
+                          mid + SINE_AMPLITUDE * span * np.sin(2 * np.pi * SINE_HZ * t)])
+    try:
+        sine = loop.run(ref, gains)
+        rmse = float(np.sqrt(np.mean((sine.y[pre:] - ref[pre:]) ** 2)))
+    except DivergenceError:
+        sine, rmse = None, math.inf
+    diverged = run is None or sine is None
+    stable = (not diverged) and all(s.ripple_pct <= RIPPLE_LIMIT_PCT and
+                                    math.isfinite(s.settling_time) for s in steps)
+    if diverged:
+        nan_q = ()
+        steps = steps or nan_q
+    return LoopVerification(steps=steps, step_run=run, sine_run=sine, sine_rmse=rmse,
+                            stable=stable, diverged=diverged)
+
+
+# ----------------------------------------------------------------------------- the call
+
+
+def design_loop(
+    plant_or_data: Any,
+    *,
+    structure: str = "series",
+    goal: str = "no-overshoot",
+    compensate: bool = True,
+    compare_uncompensated: bool = True,
+    u_min: float | None = None,
+    u_max: float | None = None,
+    fs: float | None = None,
+    seed: int = 0,
+    phase_margin: float = 60.0,
+    tau_c: float | None = None,
+    max_overshoot_pct: float = 5.0,
+    identification_s: float = 20.0,
+) -> LoopDesign:
+    """Design and verify a compensated PID loop for a hysteretic plant (module docstring).
+
+    Parameters
+    ----------
+    plant_or_data : Plant, str, object or (u, y)
+        A :class:`~hystnarx.plants.base.Plant` (compiled: fast), a built-in plant name
+        (:func:`hystnarx.plants.make_plant`, e.g. ``"prandtl-ishlinskii"``,
+        ``"circuit:paper-dynamics"``), any object with ``reset()`` and ``step(u) -> y``
+        (wrapped by :class:`~hystnarx.plants.callable.CallablePlant`: one Python call per
+        sample), or a recorded ``(u, y)`` pair (the identified model then stands in for the
+        plant in the later stages).
+    structure : {"series", "feedforward"}
+        ``"series"``: PID → inverse → plant (Fig. 5). ``"feedforward"``:
+        ``u = inverse(r) + PID(r − y)``.
+    goal : {"no-overshoot", "phase-margin", "time-constant"}
+        The tuning goal (stage 4); ``"no-overshoot"`` gives ≤ ``max_overshoot_pct``.
+    compensate : bool
+        ``False``: the same procedure without the inverse (PID on the plant's TF).
+    compare_uncompensated : bool
+        Also run the procedure without the inverse and keep it as ``result.baseline``.
+    u_min, u_max : float, optional
+        Actuator range (default: the plant's ``input_range`` / ``u_min``, ``u_max``).
+    fs : float, optional
+        Sample rate in Hz (default: the plant's ``fs``).
+    seed : int
+        Seed of every excitation (same seed, same design).
+    phase_margin : float
+        Target of ``goal="phase-margin"`` (degrees).
+    tau_c : float, optional
+        Closed-loop time constant of ``goal="time-constant"`` (samples).
+    max_overshoot_pct : float
+        Overshoot bound of ``goal="no-overshoot"`` (%).
+    identification_s : float
+        Length of the identification excitation (s).
+
+    Returns
+    -------
+    LoopDesign
+        Every intermediate; ``.summary()`` the headline numbers, ``.save(path)`` JSON,
+        :func:`~hystnarx.design.report_section` a report section.
+
+    Raises
+    ------
+    InputError
+        Bad arguments (named), a plant without ``reset``/``step``, no actuator range.
+    ConvergenceError
+        No identified model has a derivable inverse.
+    """
+    structure = check_choice(structure, "structure", STRUCTURES)
+    goal = check_choice(goal, "goal", GOALS)
+    seed = int(check_scalar(seed, "seed", integer=True, nonnegative=True))
+    check_scalar(phase_margin, "phase_margin", positive=True, high=90.0)
+    max_overshoot_pct = check_scalar(max_overshoot_pct, "max_overshoot_pct", positive=True)
+    identification_s = check_scalar(identification_s, "identification_s", positive=True)
+    plant, data, fs, lo, hi = _resolve(plant_or_data, fs, u_min, u_max)
+    notes: list[str] = []
+    if data is None:
+        u_id, y_id = _excite(plant, lo, hi, fs, identification_s, seed * 1000 + 1)
+    else:
+        u_id, y_id = data
+    ident = identify_for_compensation(u_id, y_id, input_range=(lo, hi), seed=seed)
+    model = ident.model
+    if plant is None:
+        plant = model.as_plant(y_id[: model.max_lag] if model.max_lag else None, fs=fs)
+        notes.append("recorded data: the identified model stands in for the plant in the "
+                     "compensated-system identification and the verification")
+        y_range = tuple(float(v) for v in np.percentile(y_id, [1, 99]))
+    else:
+        y_range = _output_range(plant, lo, hi, fs)
+    plant_tf = _plant_tf(plant, lo, hi, fs, seed)
+    kw = dict(plant=plant, ident=ident, plant_tf=plant_tf, fs=fs, lo=lo, hi=hi,
+              y_range=y_range, goal=goal,
+              seed=seed, phase_margin=phase_margin, tau_c=tau_c,
+              max_overshoot=max_overshoot_pct, notes=notes)
+    design = _design(structure=structure, compensated=bool(compensate), **kw)
+    if compensate and compare_uncompensated:
+        base = _design(structure=structure, compensated=False, **{**kw, "notes": []})
+        design = LoopDesign(**{**design.__dict__, "baseline": base})
+    return design
+
+
+def _plant_tf(plant, lo, hi, fs, seed):
+    """The plant's ``u → y`` TF (samples) from an excitation around the middle of the range."""
+    ex = excitation_for_tf(fs=fs, loop_delay=1, rms=0.12 * (hi - lo), mean=0.5 * (lo + hi))
+    u0 = 0.0 if lo <= 0.0 <= hi else lo
+    u, pre = _with_preroll(np.clip(ex.signal(seed * 1000 + 4), lo, hi), u0, fs)
+    return _identify_loop_tf(u[pre:], plant.simulate(u)[pre:], fs, None)
+
+
+def _design(*, plant, ident, plant_tf, fs, lo, hi, y_range, goal, seed, phase_margin, tau_c,
+            max_overshoot, notes, structure, compensated) -> LoopDesign:
+    notes = list(notes)
+    model = ident.model if compensated else None
+    loop = _Loop(plant, structure, model, lo, hi, y_range, fs)
+    y_lo, y_hi = y_range
+    span = y_hi - y_lo
+    if compensated and structure == "series":
+        comp = loop.compensator()
+        lead = comp.lead
+        # the band follows the plant's dynamics: the inverse cannot make the plant faster
+        # than its actuator range allows, and a wider band would only saturate it
+        ex = excitation_for_tf(plant_tf.tf, fs=fs, loop_delay=lead, rms=0.12 * span,
+                               mean=0.5 * (y_lo + y_hi))
+        y0 = plant.reset() if isinstance(plant, CallablePlant) else float(plant.compiled().y0)
+        r, pre = _with_preroll(np.clip(ex.signal(seed * 1000 + 5), y_lo, y_hi), y0, fs)
+        y = plant.simulate(comp.compensate(r))
+        tf_res = _identify_loop_tf(loop_input(r, lead)[pre:], y[pre:], fs, float(lead))
+    else:
+        lead = loop.compensator().lead if compensated else 0
+        tf_res = plant_tf
+    tf = tf_res.tf
+    notes.extend(tf_res.notes_)
+    tuning, tau_cl = _tune(loop, tf, goal, phase_margin, tau_c, max_overshoot)
+    if not tuning.target_met:
+        notes.append(f"tuning goal {goal!r} not met on the tuning steps")
+    ver = _verify(loop, tuning.gains, tau_cl)
+    if ver.diverged:
+        notes.append("the loop diverged in verification")
+    return LoopDesign(
+        structure=structure, compensated=compensated, fs=fs, input_range=(lo, hi),
+        output_range=(float(y_lo), float(y_hi)), model=model,
+        model_source=getattr(ident, "source", "hystnarx.inverse.identify_for_compensation")
+        + "; " + "; ".join(getattr(ident.report, "reasons", ())),
+        lead=int(lead), tf=tf, tf_nrmse=float(tf_res.nrmse_), tuning=tuning,
+        verification=ver, warnings=tuple(notes), seed=seed)

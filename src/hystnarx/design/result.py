@@ -1,0 +1,195 @@
+"""The typed result of :func:`~hystnarx.design.design_loop` and its JSON file."""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._fileio import write_versioned_json
+from ..closedloop import LoopResult
+from ..control.loopquality import StepQuality
+from ..control.pid import PIDGains
+from ..control.tf import TransferFunction
+from ..narx.model import PolynomialNARX
+
+__all__ = ["LoopDesign", "LoopVerification", "TuningRecord"]
+
+FILE_FORMAT = "hystnarx-loop-design"
+SCHEMA_VERSION = 1
+
+
+def _num(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+@dataclass(frozen=True)
+class TuningRecord:
+    """How the PID was tuned: the goal, the rule and every trial (samples as time unit).
+
+    Attributes
+    ----------
+    goal : str
+        ``"no-overshoot"``, ``"phase-margin"`` or ``"time-constant"``.
+    rule : str
+        The rule that produced the gains (e.g. ``"SIMC PI, tau_c = 6 samples"``).
+    gains : PIDGains
+        The chosen gains (sample time: ``ki`` per sample).
+    phase_margin, gain_margin, crossover : float
+        Margins of the PID on the identified TF (degrees, ratio, rad/sample).
+    trials : tuple of (tau_c, worst overshoot %)
+        The closed-loop time constants tried on the tuning steps (goal ``no-overshoot``).
+    target_met : bool
+        Whether the goal was met on the tuning steps.
+    """
+
+    goal: str
+    rule: str
+    gains: PIDGains
+    phase_margin: float
+    gain_margin: float
+    crossover: float
+    trials: tuple[tuple[float, float], ...] = field(default=())
+    target_met: bool = True
+
+
+@dataclass(frozen=True)
+class LoopVerification:
+    """Closed-loop verification on steps across the range and a sine.
+
+    Attributes
+    ----------
+    steps : tuple of StepQuality
+        One per verification step.
+    step_run, sine_run : LoopResult
+        The runs (arrays for figures).
+    sine_rmse : float
+        Tracking RMSE on the sine after the pre-roll (output unit).
+    stable : bool
+        No divergence and no limit cycle: the ripple after settling stays below
+        ``ripple_limit_pct`` of the step size at every step.
+    """
+
+    steps: tuple[StepQuality, ...]
+    step_run: LoopResult = field(repr=False)
+    sine_run: LoopResult = field(repr=False)
+    sine_rmse: float
+    stable: bool
+    diverged: bool = False
+
+    @property
+    def overshoot_pct(self) -> float:
+        """Worst overshoot over the steps (%)."""
+        return max(s.overshoot_pct for s in self.steps)
+
+    @property
+    def sse_pct(self) -> float:
+        """Worst steady-state error over the steps (% of the step size)."""
+        return max(s.sse_pct for s in self.steps)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"steps": [s.to_dict() for s in self.steps],
+                "overshoot_pct": _num(self.overshoot_pct), "sse_pct": _num(self.sse_pct),
+                "sine_rmse": _num(self.sine_rmse), "stable": bool(self.stable),
+                "diverged": bool(self.diverged)}
+
+
+@dataclass(frozen=True)
+class LoopDesign:
+    """Everything :func:`~hystnarx.design.design_loop` found, stage by stage.
+
+    Attributes
+    ----------
+    structure : str
+        ``"series"`` (Fig. 5) or ``"feedforward"``.
+    compensated : bool
+        Whether the loop has the inverse (``False``: the same procedure without it).
+    fs : float
+        Sample rate (Hz).
+    input_range, output_range : (float, float)
+        Actuator range and the reachable output range (from a slow triangle on the plant).
+    model : PolynomialNARX or None
+        The model the inverse is derived from.
+    model_source : str
+        Which identification produced it, and its verdict.
+    lead : int
+        The compensator's look-ahead ``L``: in the series loop the PID output at ``k`` stands
+        for the reference at ``k + L``, so the compensated system's TF carries ``L`` samples
+        of delay (:func:`~hystnarx.design.loop_input`).
+    tf : TransferFunction
+        The system the PID is tuned on (samples), with its identification nRMSE ``tf_nrmse``.
+    tuning : TuningRecord
+    verification : LoopVerification
+    baseline : LoopDesign or None
+        The same procedure without the inverse (when asked for).
+    warnings : tuple of str
+    """
+
+    structure: str
+    compensated: bool
+    fs: float
+    input_range: tuple[float, float]
+    output_range: tuple[float, float]
+    model: PolynomialNARX | None
+    model_source: str
+    lead: int
+    tf: TransferFunction
+    tf_nrmse: float
+    tuning: TuningRecord
+    verification: LoopVerification
+    baseline: LoopDesign | None = None
+    warnings: tuple[str, ...] = field(default=())
+    seed: int = 0
+
+    @property
+    def gains(self) -> PIDGains:
+        return self.tuning.gains
+
+    def summary(self) -> dict[str, Any]:
+        """The headline numbers (those of ``hystnarx design --json``)."""
+        v = self.verification
+        out = {
+            "structure": self.structure,
+            "compensated": self.compensated,
+            "overshoot_pct": _num(v.overshoot_pct),
+            "sse_pct": _num(v.sse_pct),
+            "ripple_pct": _num(max(s.ripple_pct for s in v.steps)),
+            "effort_per_s": _num(float(np.mean([s.effort for s in v.steps]))),
+            "tracking_rmse_compensated": _num(v.sine_rmse) if self.compensated else None,
+            "tracking_rmse_uncompensated": None if self.compensated else _num(v.sine_rmse),
+            "stable": bool(v.stable),
+            "goal_met": bool(v.stable and v.overshoot_pct <= 5.0),
+        }
+        if self.baseline is not None:
+            out["tracking_rmse_uncompensated"] = _num(self.baseline.verification.sine_rmse)
+            out["uncompensated"] = {k: val for k, val in self.baseline.summary().items()
+                                    if k not in ("tracking_rmse_compensated",)}
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary of every intermediate (arrays of the runs left out)."""
+        t = self.tuning
+        return {
+            "summary": self.summary(),
+            "structure": self.structure, "compensated": self.compensated, "fs": self.fs,
+            "seed": self.seed,
+            "input_range": list(self.input_range), "output_range": list(self.output_range),
+            "model": None if self.model is None else self.model.to_dict(),
+            "model_source": self.model_source, "lead": self.lead,
+            "tf": self.tf.to_dict(), "tf_nrmse": _num(self.tf_nrmse),
+            "tuning": {"goal": t.goal, "rule": t.rule, "gains": t.gains.to_dict(),
+                       "phase_margin": _num(t.phase_margin),
+                       "gain_margin": _num(t.gain_margin), "crossover": _num(t.crossover),
+                       "trials": [list(x) for x in t.trials], "target_met": t.target_met},
+            "verification": self.verification.to_dict(),
+            "baseline": None if self.baseline is None else self.baseline.to_dict(),
+            "warnings": list(self.warnings),
+        }
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write :meth:`to_dict` as a versioned JSON file, atomically."""
+        write_versioned_json(path, file_format=FILE_FORMAT, schema_version=SCHEMA_VERSION,
+                             key="design", payload=self.to_dict())

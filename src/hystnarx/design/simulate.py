@@ -1,0 +1,147 @@
+"""Closed-loop runs of the two loop structures, compiled or through a Python plant.
+
+* **series** (the paper's Fig. 5): ``v_k = PID(r_k, y_k)``, ``u_k = inverse(v_k)``; the PID
+  output is the output wanted ``lead`` samples ahead (:mod:`hystnarx.closedloop`).
+* **feedforward** (feed-forward + feedback, as used for piezo stages):
+  ``u_k = inverse(r_{k+lead}) + PID(r_k, y_k)``; the inverse linearises the plant along the
+  reference, the PID corrects what is left on the error.
+* without an inverse: ``u_k = PID(r_k, y_k)``.
+
+Compiled plants run in one numba kernel with the three blocks bound at compile time (as
+:func:`hystnarx.closedloop.closed_loop`); a :class:`~hystnarx.plants.callable.CallablePlant`
+runs one Python call of its ``step`` per sample, the controller's blocks still compiled.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from ..closedloop import LoopResult
+from ..control.pid import PID
+from ..errors import DivergenceError
+from ..inverse import InverseCompensator
+from ..plants.base import Plant
+from ..plants.callable import CallablePlant
+
+__all__ = ["run_loop"]
+
+
+@njit(cache=True)
+def _no_inverse(params, state, v, y):  # pragma: no cover - compiled
+    return 0.0
+
+
+_KERNELS: dict[tuple[Any, Any, Any, bool], Any] = {}
+
+
+def _kernel_for(plant_step: Any, pid_step: Any, inv_step: Any, series: bool) -> Any:
+    key = (plant_step, pid_step, inv_step, series)
+    if key in _KERNELS:
+        return _KERNELS[key]
+
+    @njit
+    def kernel(pp, pst, y0, cp, cs, ip, ist, r, r_ahead, u_min, u_max, limit,
+               y, u, v):  # pragma: no cover - compiled
+        n = r.shape[0]
+        y[0] = y0
+        for k in range(n):
+            v[k] = pid_step(cp, cs, r[k], y[k])
+            if series:
+                uk = inv_step(ip, ist, v[k], y[k])
+            else:
+                uk = inv_step(ip, ist, r_ahead[k], y[k]) + v[k]
+            if uk > u_max:
+                uk = u_max
+            elif uk < u_min:
+                uk = u_min
+            u[k] = uk
+            yn = plant_step(pp, pst, uk)
+            if k + 1 < n:
+                y[k + 1] = yn
+                if not (abs(yn) <= limit):
+                    return k + 1
+        return -1
+
+    _KERNELS[key] = kernel
+    return kernel
+
+
+def _python_loop(plant: CallablePlant, pid, inv, series, r, r_ahead, u_min, u_max, limit):
+    n = r.shape[0]
+    y, u, v = np.empty(n), np.empty(n), np.empty(n)
+    y[0] = plant.reset()
+    for k in range(n):
+        v[k] = pid.step(r[k], y[k])
+        if inv is None:
+            uk = v[k]
+        elif series:
+            uk = inv.step(v[k], y=y[k])
+        else:
+            uk = inv.step(r_ahead[k], y=y[k]) + v[k]
+        uk = min(max(uk, u_min), u_max)
+        u[k] = uk
+        yn = plant.step(uk)
+        if k + 1 < n:
+            if not abs(yn) <= limit:
+                raise DivergenceError(f"closed loop diverged at sample {k + 1}", sample=k + 1)
+            y[k + 1] = yn
+    return y, u, v
+
+
+def run_loop(
+    plant: Plant,
+    reference: np.ndarray,
+    *,
+    pid: PID,
+    compensator: InverseCompensator | None,
+    structure: str,
+    u_min: float,
+    u_max: float,
+    u_rest: float = 0.0,
+    limit: float = 1e9,
+) -> LoopResult:
+    """Run the loop of ``structure`` (``"series"`` / ``"feedforward"``) on ``reference``.
+
+    The PID starts bumplessly: at the plant's initial output with a series inverse, at 0
+    (no correction) in the feed-forward structure, at ``u_rest`` without an inverse. The
+    compensator starts at the plant's initial output holding ``u_rest``.
+
+    Raises
+    ------
+    DivergenceError
+        ``|y_k| > limit`` or a non-finite output.
+    """
+    r = np.ascontiguousarray(reference, dtype=np.float64)
+    n = r.shape[0]
+    python = isinstance(plant, CallablePlant)
+    y0 = plant.reset() if python else float(plant.compiled().y0)
+    series = structure == "series"
+    if compensator is None:
+        first, lead = u_rest, 0
+    else:
+        first, lead = (y0 if series else 0.0), compensator.lead
+        compensator.reset(y0, u0=min(max(u_rest, compensator.u_min), compensator.u_max))
+    r_ahead = np.concatenate([r[lead:], np.full(lead, r[-1])]) if lead else r
+    pid.reset(first, r0=float(r[0]), y0=y0)
+    if python:
+        y, u, v = _python_loop(plant, pid, compensator, series or compensator is None, r,
+                               r_ahead, u_min, u_max, limit)
+    else:
+        cp = plant.compiled()
+        cpid = pid.compiled()
+        if compensator is None:
+            inv_step, ip, ist, series_k = _no_inverse, np.zeros(1), np.zeros(1), False
+        else:
+            ci = compensator.compiled()
+            inv_step, ip, ist, series_k = ci.step, ci.params, ci.state, series
+        y, u, v = np.empty(n), np.empty(n), np.empty(n)
+        kernel = _kernel_for(cp.step, cpid.step, inv_step, series_k)
+        bad = kernel(cp.params, cp.state, float(cp.y0), cpid.params, cpid.state, ip, ist, r,
+                     r_ahead, float(u_min), float(u_max), float(limit), y, u, v)
+        if bad >= 0:
+            raise DivergenceError(f"closed loop diverged at sample {bad}", sample=int(bad))
+    t = np.arange(n) / plant.fs
+    return LoopResult(t, r, y, y.copy(), u, v, compensator is not None)

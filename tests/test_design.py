@@ -1,0 +1,184 @@
+"""design_loop, the loop-quality figures, Python plants (slow path) and `hystnarx design`."""
+
+import json
+
+import numpy as np
+import pytest
+
+import hystnarx as hx
+from hystnarx.control.loopquality import step_quality, total_variation_rate
+from hystnarx.design import design_loop, loop_input
+from hystnarx.errors import InputError
+from hystnarx.plants import Backlash, PrandtlIshlinskii, make_plant
+from hystnarx.plants.base import Plant
+from hystnarx.plants.callable import CallablePlant
+
+
+class FirstOrderPython:
+    """A user's plant in plain Python: y+ = a y + (1 − a) tanh(u) (timing of plants/base)."""
+
+    fs = 500.0
+
+    def __init__(self):
+        self.a = float(np.exp(-1.0 / (0.02 * self.fs)))
+        self.y = 0.0
+
+    def reset(self):
+        self.y = 0.0
+        return self.y
+
+    def step(self, u):
+        self.y = self.a * self.y + (1.0 - self.a) * np.tanh(u)
+        return self.y
+
+
+# ----------------------------------------------------------------------- loop quality
+
+def test_step_quality_figures_of_a_known_response():
+    fs = 100.0
+    t = np.arange(200) / fs
+    y = 1.0 - np.exp(-t / 0.1) * np.cos(20 * t) * 1.0  # overshooting second-order-like step
+    u = np.zeros(200)
+    u[50:] = 1.0
+    q = step_quality(y, u, level=1.0, fs=fs, y_initial=0.0)
+    assert q.overshoot_pct == pytest.approx(100 * np.max(y - 1.0), rel=1e-12)
+    assert q.sse_pct == pytest.approx(100 * abs(1 - np.mean(y[160:])), rel=1e-12)
+    assert q.ripple == pytest.approx(np.ptp(y[160:]))
+    assert q.effort == pytest.approx(1.0 * fs / 199)
+    assert q.rise_time > 0 and np.isfinite(q.settling_time)
+
+
+def test_step_quality_never_reached_and_bad_input():
+    q = step_quality(np.zeros(50), np.zeros(50), level=2.0, fs=10.0, y_initial=0.0)
+    assert np.isnan(q.rise_time) and q.sse_pct == pytest.approx(100.0)
+    assert q.to_dict()["rise_time"] is None
+    with pytest.raises(InputError, match="level"):
+        step_quality(np.ones(50), np.zeros(50), level=1.0, fs=10.0)
+    with pytest.raises(InputError, match="u"):
+        step_quality(np.ones(50), np.zeros(40), level=2.0, fs=10.0)
+
+
+def test_total_variation_rate_over_random_signals():
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        u = rng.standard_normal(rng.integers(2, 300))
+        fs = float(rng.uniform(1, 1000))
+        tv = total_variation_rate(u, fs=fs)
+        assert tv == pytest.approx(np.abs(np.diff(u)).sum() / ((u.size - 1) / fs))
+        assert total_variation_rate(u + 3.0, fs=fs) == pytest.approx(tv)
+
+
+# ----------------------------------------------------------------------- python plants
+
+def test_callable_plant_matches_the_python_object():
+    obj = FirstOrderPython()
+    p = Plant.from_callable(obj)
+    assert isinstance(p, CallablePlant) and p.fs == 500.0
+    u = np.sin(np.arange(300) / 20.0)
+    y = p.simulate(u)
+    ref = FirstOrderPython()
+    expect = [ref.reset()] + [ref.step(v) for v in u[:-1]]
+    np.testing.assert_array_equal(y, expect)
+    with pytest.raises(InputError, match="compiled"):
+        p.compiled()
+
+
+def test_callable_plant_rejects_objects_without_step_or_fs():
+    with pytest.raises(InputError, match="reset"):
+        CallablePlant(object(), fs=1.0)
+
+    class NoFs:
+        def reset(self):
+            return 0.0
+
+        def step(self, u):
+            return u
+
+    with pytest.raises(InputError, match="fs"):
+        CallablePlant(NoFs())
+
+
+def test_loop_input_is_the_reference_lead_samples_ahead():
+    r = np.arange(10.0)
+    np.testing.assert_array_equal(loop_input(r, 3), [3, 4, 5, 6, 7, 8, 9, 9, 9, 9])
+    np.testing.assert_array_equal(loop_input(r, 0), r)
+
+
+# ----------------------------------------------------------------------- design_loop
+
+@pytest.fixture(scope="module")
+def dev_design():
+    # a plant written for development (not a zoo default): fewer, wider plays, faster lag
+    plant = PrandtlIshlinskii(n_operators=6, omega_n=2 * np.pi * 12, zeta=0.5, u_min=0.0,
+                              u_max=10.0, fs=1000.0, gain=2.0)
+    return design_loop(plant, seed=0, identification_s=10.0)
+
+
+def test_design_loop_records_every_stage(dev_design, tmp_path):
+    d = dev_design
+    assert d.lead >= 1 and d.tf.delay == pytest.approx(d.lead)
+    assert d.tf.time_unit == "samples" and d.tf.is_stable
+    assert d.model is not None and d.baseline is not None and d.baseline.model is None
+    assert len(d.verification.steps) == 7
+    s = d.summary()
+    for key in ("overshoot_pct", "sse_pct", "tracking_rmse_compensated",
+                "tracking_rmse_uncompensated", "stable"):
+        assert key in s
+    path = tmp_path / "design.json"
+    d.save(path)
+    data = json.loads(path.read_text())
+    assert data["format"] == "hystnarx-loop-design" and data["schema_version"] == 1
+    assert data["design"]["summary"] == json.loads(json.dumps(s))
+
+
+def test_design_loop_is_deterministic(dev_design):
+    plant = PrandtlIshlinskii(n_operators=6, omega_n=2 * np.pi * 12, zeta=0.5, u_min=0.0,
+                              u_max=10.0, fs=1000.0, gain=2.0)
+    again = design_loop(plant, seed=0, identification_s=10.0, compare_uncompensated=False)
+    assert again.gains == dev_design.gains
+    assert again.verification.sine_rmse == dev_design.verification.sine_rmse
+
+
+def test_design_loop_on_a_python_plant_without_inverse():
+    d = design_loop(FirstOrderPython(), u_min=-2.0, u_max=2.0, compensate=False,
+                    identification_s=6.0)
+    assert d.verification.stable
+    assert d.tuning.target_met  # ≤ 4 % overshoot on the tuning steps
+    assert d.verification.sse_pct <= 0.5
+
+
+def test_design_loop_bad_arguments():
+    with pytest.raises(InputError, match="structure"):
+        design_loop("backlash", structure="parallel")
+    with pytest.raises(InputError, match="goal"):
+        design_loop("backlash", goal="fast")
+    with pytest.raises(InputError, match="u_min"):
+        design_loop(FirstOrderPython())
+    with pytest.raises(InputError, match="fs"):
+        design_loop(Backlash(), fs=1000.0)
+
+
+# ----------------------------------------------------------------------- the zoo
+
+ZOO = ("prandtl-ishlinskii", "bouc-wen-actuator", "backlash")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="not met yet: with the inverse the loops overshoot "
+                   "(PI 24-76 %, backlash 2-9 %) or limit-cycle; on the Bouc-Wen actuator the "
+                   "series loop tracks worse than without the inverse (see docs/design.md)")
+@pytest.mark.parametrize("name", ZOO)
+@pytest.mark.parametrize("structure", ("series", "feedforward"))
+def test_design_loop_on_the_zoo(name, structure):
+    """No plant-specific setting: stable, SSE ≤ 0.5 %, overshoot ≤ 5 %, inverse helps."""
+    d = design_loop(make_plant(name), structure=structure, seed=0)
+    v = d.verification
+    assert v.stable
+    assert v.sse_pct <= 0.5
+    assert v.overshoot_pct <= 5.0
+    assert v.sine_rmse < d.baseline.verification.sine_rmse
+
+
+def test_top_level_names():
+    assert hx.design_loop is design_loop
+    assert hx.CallablePlant is CallablePlant
