@@ -3,9 +3,10 @@
 :class:`CallablePlant` wraps a user's plant written in plain Python — a class with
 ``reset() -> y_0`` (or ``None``) and ``step(u_k) -> y_{k+1}`` following the timing convention
 of :mod:`hystnarx.plants.base` — so that identification, design and closed loops accept it.
-Every sample is one Python call of the user's ``step`` plus the controller's compiled step:
-expect a few microseconds per sample on top of the user's own code (about 100× the compiled
-path; ``benchmarks/bench_callable_plant.py`` measures both). For long runs write the fast
+Every sample is one Python call of the user's ``step``: about 0.6 µs per sample for a
+one-line lag on top of the user's own code, 12× the compiled path's 0.05 µs
+(``python benchmarks/bench_callable_plant.py``, 200 000 samples; in a closed loop each sample
+adds the controller's compiled calls from Python, a few µs more). For long runs write the fast
 path instead: a :class:`Plant` subclass whose ``compiled()`` returns a numba step
 (docs/plants.md, "Your plant in 20 lines").
 

@@ -1,0 +1,61 @@
+"""The command-line contract of `hystnarx design` (scripts rely on these keys)."""
+
+import json
+import textwrap
+
+import pytest
+
+from hystnarx.cli import main
+
+USER_PLANT = textwrap.dedent('''
+    import math
+
+
+    class MyPlant:
+        """A user's plant in plain Python: a play operator (backlash 0.5) + first-order lag."""
+
+        fs = 800.0
+
+        def __init__(self):
+            self.reset()
+
+        def reset(self):
+            self.z = 0.0
+            self.y = 0.0
+            return self.y
+
+        def step(self, u):
+            self.z = min(max(self.z, u - 0.5), u + 0.5)
+            a = math.exp(-1.0 / (0.03 * self.fs))
+            self.y = a * self.y + (1.0 - a) * 0.5 * self.z
+            return self.y
+''')
+
+
+def test_design_json_contract_on_a_user_plant_file(tmp_path, capsys):
+    f = tmp_path / "my_plant.py"
+    f.write_text(USER_PLANT)
+    code = main(["design", "--plant", f"{f}:MyPlant", "--fs", "800", "--u-min", "-8",
+                 "--u-max", "8", "--seed", "0", "--json", "-q"])
+    out = capsys.readouterr().out
+    assert code == 0
+    data = json.loads(out)
+    for key in ("overshoot_pct", "sse_pct", "tracking_rmse_compensated",
+                "tracking_rmse_uncompensated"):
+        assert isinstance(data[key], float)
+    assert isinstance(data["stable"], bool)
+
+
+def test_design_bad_plant_spec(tmp_path, capsys):
+    assert main(["design", "--plant", "nowhere.py:X", "--json"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    f = tmp_path / "p.py"
+    f.write_text("class A:\n    pass\n")
+    assert main(["design", "--plant", f"{f}:B"]) == 2
+    assert "has no 'B'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_design_on_a_built_in_plant_name(capsys):
+    assert main(["design", "--plant", "backlash", "--json", "-q"]) == 0
+    assert "sse_pct" in json.loads(capsys.readouterr().out)
