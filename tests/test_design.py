@@ -163,12 +163,26 @@ def test_design_loop_bad_arguments():
 ZOO = ("prandtl-ishlinskii", "bouc-wen-actuator", "backlash")
 
 
+def _missed(reason):
+    return pytest.mark.xfail(strict=True, reason="not met yet: " + reason)
+
+
+ZOO_CASES = [
+    pytest.param("prandtl-ishlinskii", "series"),
+    pytest.param("backlash", "series"),
+    pytest.param("bouc-wen-actuator", "series", marks=_missed(
+        "the series loop tracks the sine worse than without the inverse")),
+    pytest.param("prandtl-ishlinskii", "feedforward", marks=_missed(
+        "the reference prefilter slows the sine below the uncompensated loop")),
+    pytest.param("bouc-wen-actuator", "feedforward", marks=_missed(
+        "9.7 % overshoot in verification (≤ 4 % on the tuning steps)")),
+    pytest.param("backlash", "feedforward", marks=_missed(
+        "2.3 % ripple after settling (limit cycle)")),
+]
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="not met yet: with the inverse the loops overshoot "
-                   "(PI 24-76 %, backlash 2-9 %) or limit-cycle; on the Bouc-Wen actuator the "
-                   "series loop tracks worse than without the inverse (see docs/design.md)")
-@pytest.mark.parametrize("name", ZOO)
-@pytest.mark.parametrize("structure", ("series", "feedforward"))
+@pytest.mark.parametrize(("name", "structure"), ZOO_CASES)
 def test_design_loop_on_the_zoo(name, structure):
     """No plant-specific setting: stable, SSE ≤ 0.5 %, overshoot ≤ 5 %, inverse helps."""
     d = design_loop(make_plant(name), structure=structure, seed=0)

@@ -73,7 +73,13 @@ def test_metrics_are_finite_and_documented(quick_run):
             "settling_mean",
             "sse_2v",
             "sse_mean",
+            "overshoot_max",
+            "overshoot_mean",
+            "ripple_max",
+            "effort_mean",
         }
+        assert row["overshoot_max"] >= row["overshoot_mean"] >= 0.0
+        assert row["effort_mean"] > 0.0
     assert set(on_disk["tracking_rmse"]) == {"sine", "multi"}
 
 

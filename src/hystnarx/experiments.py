@@ -32,6 +32,7 @@ from ._validation import check_choice, check_scalar
 from .analysis import bounding_structure, hysteresis_check, stability_interval
 from .closedloop import LoopResult, closed_loop
 from .control import PID, PIDGains, identify_tf, simc, tune_pid, validate_tf
+from .control.loopquality import step_quality
 from .control.tf import TransferFunction
 from .errors import ConvergenceError, HystnarxError, InputError
 from .inverse import InverseCompensator, derive_inverse
@@ -114,7 +115,8 @@ METRIC_KEYS = {
     "gains": "PID gains per tuning (sample-time units: Ki per sample, Kd in samples)",
     "tuning_info": "crossover and achieved margins of the margin-based design",
     "table2": "per tuning × compensation: rise, settling (s) and steady-state error (%) "
-    "at the 2 V step and averaged over all steps",
+    "at the 2 V step and averaged over all steps; overshoot (% of the step, max and mean), "
+    "ripple after settling (V, max) and control effort (V/s, mean)",
     "tracking_rmse": "closed-loop RMSE (V) on the two Fig. 10 references",
     "tracking_rmse_reachable": "the same, leaving out reference values inside output_gap",
     "output_gap": "the band of outputs (V) with no stable equilibrium of the reconstruction",
@@ -299,6 +301,12 @@ def _step_metrics(res: LoopResult, starts: list[int], hold: int) -> dict[str, fl
         rise.append(info.rise_time)
         settle.append(info.settling_time)
         sse.append(info.steady_state_error)
+    quality = []
+    for s in starts:
+        level, before = float(res.reference[s]), float(res.reference[max(s - 1, 0)])
+        if level != before:
+            quality.append(step_quality(res.y[s:s + hold], res.u[s:s + hold], level=level,
+                                        fs=1.0 / (res.t[1] - res.t[0]), y_initial=before))
     # an unreached level counts as the whole hold time (and is visible in the figures)
     cap = hold / res.t.shape[0] * res.t[-1]
     rise = [cap if not np.isfinite(v) else v for v in rise]
@@ -310,6 +318,11 @@ def _step_metrics(res: LoopResult, starts: list[int], hold: int) -> dict[str, fl
         "settling_mean": float(np.mean(settle)),
         "sse_2v": float(sse[0]),
         "sse_mean": float(np.mean(sse)),
+        # loop quality (control.loopquality.step_quality), % of the step size / input per s
+        "overshoot_max": float(max(q.overshoot_pct for q in quality)),
+        "overshoot_mean": float(np.mean([q.overshoot_pct for q in quality])),
+        "ripple_max": float(max(q.ripple for q in quality)),
+        "effort_mean": float(np.mean([q.effort for q in quality])),
     }
 
 
@@ -869,6 +882,17 @@ def _report(res: dict[str, Any], metrics: dict[str, Any], figs: dict[str, Path])
         groups=[("", 1), *((h, 2) for h in heads)],
         number_format="{:.3g}",
         caption="Table 2 beside the paper: rise and settling time (s), steady-state error (%)",
+    )
+    rep.table(
+        [[label, v["metrics"]["overshoot_max"], v["metrics"]["overshoot_mean"],
+          v["metrics"]["ripple_max"], v["metrics"]["effort_mean"]]
+         for label, v in res["steps"].items()],
+        columns=["tuning", "overshoot max (%)", "overshoot mean (%)", "ripple max (V)",
+                 "effort mean (V/s)"],
+        number_format="{:.3g}",
+        caption="Table 2, loop quality: overshoot in % of each step, output ripple "
+        "(peak-to-peak over the last 20 % of the hold) and control effort (total variation "
+        "of u per second), over the same steps",
     )
     rep.note(
         "Without compensation the PI limit-cycles on the circuit's branch jumps: its "

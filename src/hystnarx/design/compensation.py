@@ -89,7 +89,7 @@ def _fallback(u: np.ndarray, y: np.ndarray, input_range: tuple[float, float],
     delay = max(1, int(estimate_input_delay(u, y, max_delay=10)))
     res = structure_search(
         u, y, degrees=(1,), y_lags=(1, 2), x_lags=(1, 2),
-        sign_sets=(("dx",), ("dy",), ("dx", "dy")), criteria=("aic",), refine=True,
+        sign_sets=(("dx",),), criteria=("aic",), refine=True,
         input_delay=delay, n_workers=1, seed=seed,
     )
     reasons = []

@@ -18,10 +18,15 @@ Stages (each recorded in the returned :class:`~hystnarx.design.result.LoopDesign
    * feed-forward structure and the procedure without inverse: the PID output adds to (or
      is) the plant input, so the TF is the plant's ``u → y`` (delay estimated).
 
-4. **PID tuning** with a stated goal: ``"no-overshoot"`` (default): Skogestad's SIMC PI with
-   the closed-loop time constant ``τ_c`` doubled from the delay until the tuning steps
-   (levels at 35, 65, 45 % of the output range, not the verification ones) overshoot by no
-   more than ``max_overshoot_pct`` (5 %) with a margin of 1 point and without a limit cycle;
+4. **PID tuning** with a stated goal: ``"no-overshoot"`` (default): Skogestad's SIMC PI on
+   trials run on tuning steps (levels at 35, 65, 45 % of the output range, not the
+   verification ones) until they overshoot by no more than ``max_overshoot_pct`` (5 %) with
+   a margin of 1 point and show no limit cycle: a limit cycle doubles the closed-loop time
+   constant ``τ_c`` (from the delay); an overshoot halves the rate of the reference
+   prefilter (compensated loops: with the inverse the overshoot comes from the feed-forward
+   of fast reference changes, which saturate the actuator and drive the hysteresis past
+   the level), or doubles ``τ_c`` without it. The prefilter starts at a quarter of the
+   plant's fastest slew, ``K (u_max − u_min) / τ`` from the FOPDT approximation of its TF.
    ``"phase-margin"``: :func:`~hystnarx.control.tune_pid` PI for ``phase_margin``;
    ``"time-constant"``: SIMC PI for the given ``tau_c`` (samples).
 5. **Verification** in closed loop: steps to 50, 80, 20, 60, 40, 70, 30 % of the reachable
@@ -49,7 +54,7 @@ from ..closedloop import LoopResult
 from ..control import PID, PIDGains, excitation_for_tf, identify_tf, simc, tune_pid
 from ..control.loopquality import step_quality
 from ..control.tf import ControlWarning
-from ..control.tuning import margins
+from ..control.tuning import fopdt_approximation, margins
 from ..errors import DivergenceError, HystnarxError, InputError
 from ..inverse import InverseCompensator
 from ..plants import make_plant
@@ -186,8 +191,9 @@ def _pid(gains: PIDGains, limits: tuple[float, float]) -> PID:
 class _Loop:
     """What a verification run needs: plant, structure, compensator factory, limits."""
 
-    def __init__(self, plant, structure, model, lo, hi, y_range, fs):
+    def __init__(self, plant, structure, model, lo, hi, y_range, fs, max_step=np.inf):
         self.plant, self.structure, self.model = plant, structure, model
+        self.max_step = max_step
         self.lo, self.hi, self.fs = lo, hi, fs
         self.y_lo, self.y_hi = y_range
         span = self.y_hi - self.y_lo
@@ -199,6 +205,12 @@ class _Loop:
         else:
             self.pid_limits = (-(hi - lo), hi - lo)
 
+    def ramp_samples(self) -> float:
+        """Samples the reference prefilter needs to cross the output range."""
+        if not math.isfinite(self.max_step):
+            return 0.0
+        return (self.y_hi - self.y_lo) / self.max_step
+
     def compensator(self):
         if self.model is None:
             return None
@@ -208,6 +220,7 @@ class _Loop:
         span = self.y_hi - self.y_lo
         return run_loop(self.plant, reference, pid=_pid(gains, self.pid_limits),
                         compensator=self.compensator(), structure=self.structure,
+                        max_step=self.max_step,
                         u_min=self.lo, u_max=self.hi, u_rest=0.0 if self.lo <= 0 <= self.hi
                         else self.lo, limit=1e3 * max(1.0, abs(self.y_hi), abs(self.y_lo),
                                                       span))
@@ -235,9 +248,10 @@ class _Loop:
         return res, tuple(out)
 
 
-def _hold(tau_cl: float, fs: float) -> int:
-    """Hold per step: 25 closed-loop time constants, at least 0.5 s, at most 5 s."""
-    return int(min(max(25.0 * tau_cl, 0.5 * fs), 5.0 * fs))
+def _hold(tau_cl: float, fs: float, ramp: float = 0.0) -> int:
+    """Hold per step: the prefilter's ramp plus 25 closed-loop time constants (samples),
+    at least 0.5 s, at most 5 s."""
+    return int(min(max(ramp + 25.0 * tau_cl, 0.5 * fs), 5.0 * fs))
 
 
 def _margins(gains: PIDGains, tf) -> tuple[float, float, float]:
@@ -255,7 +269,8 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
         gains, info = tune_pid(tf, controller="PI", phase_margin=phase_margin)
         pm, gm, wc = _margins(gains, tf)
         rule = f"tune_pid PI, phase margin {phase_margin:g}°"
-        return TuningRecord(goal, rule, gains, pm, gm, wc, (), bool(info.target_met)), \
+        return TuningRecord(goal, rule, gains, pm, gm, wc, (), bool(info.target_met),
+                            float(loop.max_step)), \
             1.0 / max(wc, 1e-6) if math.isfinite(wc) else 50.0
     theta = max(float(tf.delay), 1.0)
     if goal == "time-constant":
@@ -263,34 +278,44 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
             raise InputError("tau_c", "is required with goal='time-constant' (samples)")
         gains = simc(tf, controller="PI", tau_c=tau_c)
         pm, gm, wc = _margins(gains, tf)
-        return TuningRecord(goal, f"SIMC PI, tau_c = {tau_c:g} samples", gains, pm, gm, wc), \
+        return TuningRecord(goal, f"SIMC PI, tau_c = {tau_c:g} samples", gains, pm, gm, wc,
+                            reference_rate=float(loop.max_step)), \
             tau_c + theta
     trials = []
     best = None
     tc = theta
-    for _ in range(7):
+    for _ in range(8):
+        # a limit cycle asks for a slower PI (τ_c doubled); an overshoot, with a reference
+        # prefilter, for a slower reference (its rate halved: with an inverse the overshoot
+        # comes mostly from the feed-forward of fast reference changes), else a slower PI
         gains = simc(tf, controller="PI", tau_c=tc)
-        hold = _hold(tc + theta, loop.fs)
+        hold = _hold(tc + theta, loop.fs, loop.ramp_samples())
         _, q = loop.steps(gains, TUNE_LEVELS, hold)
         worst = max((s.overshoot_pct for s in q), default=math.inf)
         ripple = max((s.ripple_pct for s in q), default=math.inf)
-        trials.append((float(tc), float(worst)))
+        trials.append((float(tc), float(loop.max_step), float(worst)))
         ok = worst <= max_overshoot - 1.0 and ripple <= RIPPLE_LIMIT_PCT
         if best is None or ok or worst < best[2]:
-            best = (gains, tc, worst)
+            best = (gains, tc, worst, loop.max_step)
         if ok:
             break
-        tc *= 2.0
-    gains, tc, worst = best
+        if ripple <= RIPPLE_LIMIT_PCT and math.isfinite(loop.max_step):
+            loop.max_step *= 0.5
+        else:
+            tc *= 2.0
+    gains, tc, worst, loop.max_step = best
     pm, gm, wc = _margins(gains, tf)
     met = worst <= max_overshoot - 1.0
-    return TuningRecord(goal, f"SIMC PI, tau_c = {tc:g} samples (doubled from the delay "
-                        f"until ≤ {max_overshoot - 1:g} % overshoot on the tuning steps)",
-                        gains, pm, gm, wc, tuple(trials), met), tc + theta
+    rate = "" if not math.isfinite(loop.max_step) else (
+        f", reference rate ≤ {loop.max_step:.3g} per sample")
+    return TuningRecord(goal, f"SIMC PI, tau_c = {tc:g} samples{rate} (τ_c doubled from the "
+                        f"delay, the rate halved, until ≤ {max_overshoot - 1:g} % overshoot on "
+                        "the tuning steps)", gains, pm, gm, wc, tuple(trials), met,
+                        float(loop.max_step)), tc + theta
 
 
 def _verify(loop: _Loop, gains: PIDGains, tau_cl: float) -> LoopVerification:
-    hold = _hold(tau_cl, loop.fs)
+    hold = _hold(tau_cl, loop.fs, loop.ramp_samples())
     run, steps = loop.steps(gains, VERIFY_LEVELS, hold)
     fs = loop.fs
     mid, span = 0.5 * (loop.y_lo + loop.y_hi), loop.y_hi - loop.y_lo
@@ -421,11 +446,34 @@ def _plant_tf(plant, lo, hi, fs, seed):
     return _identify_loop_tf(u[pre:], plant.simulate(u)[pre:], fs, None)
 
 
+#: The reference prefilter's rate as a fraction of the plant's largest slew rate.
+SLEW_FRACTION = 0.25
+
+
+def _reference_rate_limit(plant_tf, lo: float, hi: float) -> float:
+    """Largest reference change per sample given to a compensated loop (output unit).
+
+    The inverse cancels the plant's lag: a reference step asks for an input far outside the
+    actuator range, the inverse saturates and the plant's hysteresis state is driven past the
+    level (overshoot that no PI tuning removes). The prefilter limits the reference's rate to
+    ``SLEW_FRACTION`` of the fastest slew the plant can make, ``K (u_max − u_min) / τ`` per
+    sample from its FOPDT approximation (gain ``K``, time constant ``τ`` in samples).
+    """
+    try:
+        f = fopdt_approximation(plant_tf)
+    except HystnarxError:
+        return np.inf
+    if not (f.time_constant > 0 and math.isfinite(f.gain)):
+        return np.inf
+    return SLEW_FRACTION * abs(f.gain) * (hi - lo) / f.time_constant
+
+
 def _design(*, plant, ident, plant_tf, fs, lo, hi, y_range, goal, seed, phase_margin, tau_c,
             max_overshoot, notes, structure, compensated) -> LoopDesign:
     notes = list(notes)
     model = ident.model if compensated else None
-    loop = _Loop(plant, structure, model, lo, hi, y_range, fs)
+    max_step = _reference_rate_limit(plant_tf.tf, lo, hi) if compensated else np.inf
+    loop = _Loop(plant, structure, model, lo, hi, y_range, fs, max_step)
     y_lo, y_hi = y_range
     span = y_hi - y_lo
     if compensated and structure == "series":

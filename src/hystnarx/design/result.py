@@ -40,10 +40,13 @@ class TuningRecord:
         The chosen gains (sample time: ``ki`` per sample).
     phase_margin, gain_margin, crossover : float
         Margins of the PID on the identified TF (degrees, ratio, rad/sample).
-    trials : tuple of (tau_c, worst overshoot %)
-        The closed-loop time constants tried on the tuning steps (goal ``no-overshoot``).
+    trials : tuple of (tau_c, reference rate, worst overshoot %)
+        The closed-loop time constants (samples) and reference-prefilter rates (output unit
+        per sample, inf: none) tried on the tuning steps (goal ``no-overshoot``).
     target_met : bool
         Whether the goal was met on the tuning steps.
+    reference_rate : float
+        The reference prefilter's largest change per sample (inf: no prefilter).
     """
 
     goal: str
@@ -52,8 +55,9 @@ class TuningRecord:
     phase_margin: float
     gain_margin: float
     crossover: float
-    trials: tuple[tuple[float, float], ...] = field(default=())
+    trials: tuple[tuple[float, float, float], ...] = field(default=())
     target_met: bool = True
+    reference_rate: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -183,7 +187,9 @@ class LoopDesign:
             "tuning": {"goal": t.goal, "rule": t.rule, "gains": t.gains.to_dict(),
                        "phase_margin": _num(t.phase_margin),
                        "gain_margin": _num(t.gain_margin), "crossover": _num(t.crossover),
-                       "trials": [list(x) for x in t.trials], "target_met": t.target_met},
+                       "trials": [[_num(v) for v in x] for x in t.trials],
+                       "target_met": t.target_met,
+                       "reference_rate": _num(t.reference_rate)},
             "verification": self.verification.to_dict(),
             "baseline": None if self.baseline is None else self.baseline.to_dict(),
             "warnings": list(self.warnings),

@@ -26,7 +26,7 @@ from ..inverse import InverseCompensator
 from ..plants.base import Plant
 from ..plants.callable import CallablePlant
 
-__all__ = ["run_loop"]
+__all__ = ["rate_limited", "run_loop"]
 
 
 @njit(cache=True)
@@ -69,6 +69,28 @@ def _kernel_for(plant_step: Any, pid_step: Any, inv_step: Any, series: bool) -> 
     return kernel
 
 
+@njit(cache=True)
+def _rate_limited(r, max_step):  # pragma: no cover - compiled
+    out = np.empty_like(r)
+    out[0] = r[0]
+    for k in range(1, r.shape[0]):
+        d = r[k] - out[k - 1]
+        if d > max_step:
+            d = max_step
+        elif d < -max_step:
+            d = -max_step
+        out[k] = out[k - 1] + d
+    return out
+
+
+def rate_limited(reference: np.ndarray, max_step: float) -> np.ndarray:
+    """The reference with its change per sample limited to ``max_step`` (causal prefilter)."""
+    r = np.ascontiguousarray(reference, dtype=np.float64)
+    if not np.isfinite(max_step):
+        return r.copy()
+    return _rate_limited(r, float(max_step))
+
+
 def _python_loop(plant: CallablePlant, pid, inv, series, r, r_ahead, u_min, u_max, limit):
     n = r.shape[0]
     y, u, v = np.empty(n), np.empty(n), np.empty(n)
@@ -102,8 +124,13 @@ def run_loop(
     u_max: float,
     u_rest: float = 0.0,
     limit: float = 1e9,
+    max_step: float = np.inf,
 ) -> LoopResult:
     """Run the loop of ``structure`` (``"series"`` / ``"feedforward"``) on ``reference``.
+
+    ``max_step`` limits the reference's change per sample before it reaches the controller
+    (a reference prefilter: PID setpoint and feed-forward both follow the limited
+    reference); the returned ``reference`` is the one given.
 
     The PID starts bumplessly: at the plant's initial output with a series inverse, at 0
     (no correction) in the feed-forward structure, at ``u_rest`` without an inverse. The
@@ -114,7 +141,8 @@ def run_loop(
     DivergenceError
         ``|y_k| > limit`` or a non-finite output.
     """
-    r = np.ascontiguousarray(reference, dtype=np.float64)
+    given = np.ascontiguousarray(reference, dtype=np.float64)
+    r = rate_limited(given, max_step)
     n = r.shape[0]
     python = isinstance(plant, CallablePlant)
     y0 = plant.reset() if python else float(plant.compiled().y0)
@@ -144,4 +172,4 @@ def run_loop(
         if bad >= 0:
             raise DivergenceError(f"closed loop diverged at sample {bad}", sample=int(bad))
     t = np.arange(n) / plant.fs
-    return LoopResult(t, r, y, y.copy(), u, v, compensator is not None)
+    return LoopResult(t, given, y, y.copy(), u, v, compensator is not None)
