@@ -59,3 +59,14 @@ def test_design_bad_plant_spec(tmp_path, capsys):
 def test_design_on_a_built_in_plant_name(capsys):
     assert main(["design", "--plant", "backlash", "--json", "-q"]) == 0
     assert "sse_pct" in json.loads(capsys.readouterr().out)
+
+
+def test_loop_runs_a_user_plant_file(tmp_path, capsys):
+    f = tmp_path / "my_plant.py"
+    f.write_text(USER_PLANT)
+    code = main(["loop", "--plant", f"{f}:MyPlant", "--no-compensation", "--reference",
+                 "sine", "--duration", "0.5", "--json", "-q"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["plant"].endswith(":MyPlant")
+    assert data["tracking_rmse"] >= 0.0 and data["n_samples"] > 0
+    assert main(["loop", "--plant", "no-such-plant", "--json"]) == 2

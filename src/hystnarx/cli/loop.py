@@ -73,8 +73,11 @@ _DEFAULT_GAINS = (0.3, 0.6, 0.0)
 
 
 def _configure_loop(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--plant", choices=_LOOP_PLANTS, default="circuit:paper-dynamics",
-                   help="built-in plant (see 'hystnarx plants'; default circuit:paper-dynamics)")
+    p.add_argument("--plant", default="circuit:paper-dynamics", metavar="SPEC",
+                   help=f"built-in plant ({', '.join(_LOOP_PLANTS)}; default "
+                        "circuit:paper-dynamics) or FILE.py:CLASS / MODULE:CLASS (a class "
+                        "built with no arguments; a Plant, or any object with reset() and "
+                        "step(u))")
     p.add_argument("--daq", action="store_true",
                    help="see the plant through a 16-bit ±10 V DAQ (quantised input and output)")
     p.add_argument("--model", help="model file of the inverse compensation (default eq. 13)")
@@ -154,7 +157,17 @@ def _loop_gains(args: argparse.Namespace, fs: float) -> tuple[float, float, floa
 
 
 def _loop_plant(name: str, fs: float, daq: bool) -> Any:
-    if name.startswith("circuit:"):
+    if name not in _LOOP_PLANTS:
+        from ..plants.base import Plant
+        from .design import load_plant_spec
+
+        plant = load_plant_spec(name)
+        if not isinstance(plant, Plant):
+            plant = Plant.from_callable(plant, fs=getattr(plant, "fs", fs))
+        if abs(plant.fs - fs) > 1e-9 * fs:
+            raise InputError("--sample-rate", f"is {fs:g} Hz but {name} runs at "
+                                              f"{plant.fs:g} Hz")
+    elif name.startswith("circuit:"):
         from ..plants.circuit import HystereticCircuit
 
         plant = HystereticCircuit(preset=name.split(":", 1)[1], fs=fs)
@@ -205,9 +218,19 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     plant = _loop_plant(args.plant, fs, args.daq)
     ui.status(f"closed loop on {args.plant}: {reference.size} samples at {fs:g} Hz, "
               f"{'with' if compensator else 'without'} inverse compensation")
-    res = loop.closed_loop(plant, reference, pid=pid, compensator=compensator,
-                           noise_rms=args.noise_rms, seed=args.seed, u_min=args.u_min,
-                           u_max=args.u_max)
+    from ..plants.callable import CallablePlant
+
+    if isinstance(plant, CallablePlant):  # a Python plant: the slow path
+        from ..design import run_loop
+
+        if args.noise_rms:
+            raise InputError("--noise-rms", "is not supported with a Python plant")
+        res = run_loop(plant, reference, pid=pid, compensator=compensator, structure="series",
+                       u_min=args.u_min, u_max=args.u_max)
+    else:
+        res = loop.closed_loop(plant, reference, pid=pid, compensator=compensator,
+                               noise_rms=args.noise_rms, seed=args.seed, u_min=args.u_min,
+                               u_max=args.u_max)
     track = res.tracking()
     result: dict[str, Any] = {
         "command": "loop", "plant": args.plant, "compensated": res.compensated,
