@@ -131,6 +131,16 @@ def test_design_loop_records_every_stage(dev_design, tmp_path):
     assert data["design"]["summary"] == json.loads(json.dumps(s))
 
 
+def test_report_section_renders_every_stage(dev_design, tmp_path):
+    from hystnarx.design import report_section
+
+    sec = report_section(dev_design, tmp_path)
+    assert "| level |" in sec.markdown and str(dev_design.lead) in sec.markdown
+    assert sec.markdown.count("\n| ") >= 1 + len(dev_design.verification.steps)
+    assert set(sec.figures) == {"design_steps", "design_sine"}
+    assert all(p.is_file() for p in sec.figures.values())
+
+
 def test_design_loop_is_deterministic(dev_design):
     plant = PrandtlIshlinskii(n_operators=6, omega_n=2 * np.pi * 12, zeta=0.5, u_min=0.0,
                               u_max=10.0, fs=1000.0, gain=2.0)

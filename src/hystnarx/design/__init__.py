@@ -8,16 +8,19 @@ feed-forward + feedback structure; :class:`LoopDesign` holds every intermediate.
 
 from .compensation import CompensationModel, identify_for_compensation
 from .procedure import design_loop, loop_input
+from .report import DesignSection, report_section
 from .result import LoopDesign, LoopVerification, TuningRecord
 from .simulate import run_loop
 
 __all__ = [
     "CompensationModel",
+    "DesignSection",
     "LoopDesign",
     "LoopVerification",
     "TuningRecord",
     "design_loop",
     "identify_for_compensation",
     "loop_input",
+    "report_section",
     "run_loop",
 ]
