@@ -114,3 +114,16 @@ def test_bad_configuration():
         reproduce("unused", config=ReproduceConfig(preset="nope"), progress=False)
     with pytest.raises(InputError, match="out_dir"):
         reproduce("/nonexistent-folder/x", config=ReproduceConfig.quick(), progress=False)
+
+
+def test_reproduce_states_what_design_loop_met(quick_run):
+    out, m = quick_run
+    d = m["design"]
+    assert len(d["steps"]) == 7
+    for s in d["steps"]:
+        assert s["overshoot_met"] == (s["overshoot_pct"] <= 5.0)
+        assert isinstance(s["in_gap"], bool) and isinstance(s["limit_cycle_free"], bool)
+    assert d["overshoot_met"] == all(s["overshoot_met"] for s in d["steps"])
+    assert d["limit_cycle_free_outside_gap"] == all(
+        s["limit_cycle_free"] for s in d["steps"] if not s["in_gap"])
+    assert "Seed 3: overshoot" in (out / "report.html").read_text(encoding="utf-8")

@@ -27,7 +27,7 @@ LAYER = {
     "cli.control": 8, "cli.loop": 8, "cli.design": 8, "__main__": 8,
     "control.loopquality": 1, "plants.callable": 2,
     "design": 7, "design.compensation": 6, "design.simulate": 6, "design.result": 6,
-    "design.procedure": 6, "design.report": 7,
+    "design.procedure": 6, "design.report": 7, "design.stage": 6,
 }
 
 

@@ -34,6 +34,7 @@ from .closedloop import LoopResult, closed_loop
 from .control import PID, PIDGains, identify_tf, simc, tune_pid, validate_tf
 from .control.loopquality import step_quality
 from .control.tf import TransferFunction
+from .design.stage import design_stage
 from .errors import ConvergenceError, HystnarxError, InputError
 from .inverse import InverseCompensator, derive_inverse
 from .narx.identification import identify
@@ -120,6 +121,9 @@ METRIC_KEYS = {
     "tracking_rmse": "closed-loop RMSE (V) on the two Fig. 10 references",
     "tracking_rmse_reachable": "the same, leaving out reference values inside output_gap",
     "output_gap": "the band of outputs (V) with no stable equilibrium of the reconstruction",
+    "design": "hystnarx.design_loop on the circuit (series, no-overshoot goal): summary, "
+    "per-step overshoot / ripple / SSE, whether overshoot ≤ 5 % and no limit cycle outside "
+    "output_gap were met",
 }
 
 
@@ -420,7 +424,7 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
     """Run the pipeline; return every number and the arrays the figures need."""
     cfg = cfg.resolved()
     cfg.validate()
-    p = progress or Progress(7, enabled=False)
+    p = progress or Progress(8, enabled=False)
     res: dict[str, Any] = {"config": dataclasses.asdict(cfg)}
 
     with p.step("exciting the circuit (filtered noise, 800 Hz, 16-bit DAQ)"):
@@ -553,6 +557,12 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
                 else float("nan"),
             }
         res["tracking"] = tracking
+
+    with p.step("designing the loop with design_loop (no-overshoot goal)"):
+        res["design"] = design_stage(
+            make_plant(cfg, 9), u_min=-cfg.u_limit, u_max=cfg.u_limit, fs=cfg.fs,
+            seed=cfg.seed, output_gap=None if gap is None else (gap[0], gap[1]),
+            identification_s=cfg.identification_s)
     return res
 
 
@@ -604,8 +614,13 @@ def metrics_of(res: dict[str, Any]) -> dict[str, Any]:
             k: _finite_or_none(v["rmse_reachable"]) for k, v in res["tracking"].items()
         },
         "output_gap": res["output_gap"],
+        "design": res["design"].metrics(),
     }
     return m
+
+
+def _fmt3(v: float | None) -> str:
+    return "—" if v is None else f"{v:.3g}"
 
 
 def _finite_or_none(v: Any) -> float | None:
@@ -931,6 +946,27 @@ def _report(res: dict[str, Any], metrics: dict[str, Any], figs: dict[str, Path])
         )
     for key in ("fig10a_tracking_sine", "fig10c_tracking_multi"):
         rep.figure(figs[key], caption=CAPTIONS[key])
+    stage = res["design"]
+    d = stage.design
+    summ = d.summary()
+    rep.section("The loop by design_loop (no-overshoot goal)")
+    rep.paragraph(
+        f"hystnarx.design_loop on the circuit behind the DAQ, seed {cfg['seed']}, no other "
+        f"setting: structure {d.structure}, lead {d.lead} sample(s), {d.tuning.rule}. "
+        f"Tracking RMSE on mid + 0.35·span·sin(4πt): "
+        f"{_fmt3(summ['tracking_rmse_compensated'])} V with the inverse, "
+        f"{_fmt3(summ['tracking_rmse_uncompensated'])} V without.")
+    rep.paragraph(f"Seed {cfg['seed']}: {stage.statement()}.")
+    rep.table(
+        [[s.level, "yes" if s.in_gap else "no", s.overshoot_pct, s.ripple_pct, s.sse_pct,
+          "met" if s.overshoot_met else "missed",
+          "met" if s.limit_cycle_free else ("in the band" if s.in_gap else "missed")]
+         for s in stage.steps],
+        columns=["level (V)", "in band", "overshoot (%)", "ripple (%)", "SSE (%)",
+                 "overshoot ≤ 5 %", "no limit cycle"],
+        number_format="{:.3g}",
+        caption="Verification steps of design_loop (ripple and SSE in % of the step)",
+    )
     return rep
 
 
@@ -950,7 +986,7 @@ def reproduce(
         raise InputError("out_dir", f"{str(out)!r} exists and is not a folder")
     if not out.parent.is_dir():
         raise InputError("out_dir", f"folder {str(out.parent)!r} does not exist")
-    with Progress(8, enabled=progress) as p:
+    with Progress(9, enabled=progress) as p:
         res = run(cfg, p)
         with p.step("writing the report, figures and models"):
             out.mkdir(exist_ok=True)

@@ -1,0 +1,98 @@
+"""The loop-design stage of ``hystnarx reproduce``: :func:`design_loop` on the circuit, judged.
+
+On the built-in circuit some outputs have no stable equilibrium (the band between the folds
+of its S-shaped DC curve, ``output_gap``): a loop holding such a level must switch the
+circuit between its branches, a limit cycle by construction. :class:`DesignStage` states,
+per verification step, whether the goals hold: overshoot ≤ 5 % at every step and no limit
+cycle (ripple after settling ≤ 1 % of the step) at the steps whose level lies outside the
+band.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from ..plants.base import Plant
+from .procedure import RIPPLE_LIMIT_PCT, design_loop
+from .result import LoopDesign
+
+__all__ = ["DesignStage", "StepVerdict", "design_stage"]
+
+MAX_OVERSHOOT_PCT = 5.0
+
+
+def _num(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+@dataclass(frozen=True)
+class StepVerdict:
+    """One verification step: its level, whether it lies in the band, what was met."""
+
+    level: float
+    in_gap: bool
+    overshoot_pct: float
+    ripple_pct: float
+    sse_pct: float
+    overshoot_met: bool
+    limit_cycle_free: bool
+
+
+@dataclass(frozen=True)
+class DesignStage:
+    """``design_loop`` on the circuit with the verdict per step (module docstring)."""
+
+    design: LoopDesign
+    output_gap: tuple[float, float] | None
+    steps: tuple[StepVerdict, ...]
+
+    @property
+    def overshoot_met(self) -> bool:
+        return all(s.overshoot_met for s in self.steps)
+
+    @property
+    def limit_cycle_free_outside_gap(self) -> bool:
+        return all(s.limit_cycle_free for s in self.steps if not s.in_gap)
+
+    def statement(self) -> str:
+        """What was met, in one sentence."""
+        outside = [s for s in self.steps if not s.in_gap]
+        return (f"overshoot ≤ {MAX_OVERSHOOT_PCT:g} % {'met' if self.overshoot_met else 'MISSED'}"
+                f" (worst {max(s.overshoot_pct for s in self.steps):.3g} %); no limit cycle "
+                f"outside the band {'met' if self.limit_cycle_free_outside_gap else 'MISSED'} "
+                f"({sum(s.limit_cycle_free for s in outside)}/{len(outside)} steps outside the "
+                f"band settle)")
+
+    def metrics(self) -> dict[str, Any]:
+        return {
+            "summary": self.design.summary(),
+            "overshoot_met": self.overshoot_met,
+            "limit_cycle_free_outside_gap": self.limit_cycle_free_outside_gap,
+            "steps": [{"level": s.level, "in_gap": s.in_gap,
+                       "overshoot_pct": _num(s.overshoot_pct),
+                       "ripple_pct": _num(s.ripple_pct), "sse_pct": _num(s.sse_pct),
+                       "overshoot_met": s.overshoot_met,
+                       "limit_cycle_free": s.limit_cycle_free} for s in self.steps],
+            "gains": self.design.gains.to_dict(),
+            "lead": self.design.lead,
+            "statement": self.statement(),
+        }
+
+
+def design_stage(plant: Plant, *, u_min: float, u_max: float, fs: float, seed: int,
+                 output_gap: tuple[float, float] | None,
+                 identification_s: float = 20.0) -> DesignStage:
+    """Run :func:`design_loop` (defaults: series structure, no-overshoot goal) and judge it."""
+    d = design_loop(plant, u_min=u_min, u_max=u_max, fs=fs, seed=seed,
+                    identification_s=identification_s)
+    verdicts = []
+    for q in d.verification.steps:
+        in_gap = output_gap is not None and output_gap[0] <= q.level <= output_gap[1]
+        verdicts.append(StepVerdict(
+            level=q.level, in_gap=bool(in_gap), overshoot_pct=q.overshoot_pct,
+            ripple_pct=q.ripple_pct, sse_pct=q.sse_pct,
+            overshoot_met=bool(q.overshoot_pct <= MAX_OVERSHOOT_PCT),
+            limit_cycle_free=bool(q.ripple_pct <= RIPPLE_LIMIT_PCT)))
+    return DesignStage(d, None if output_gap is None else tuple(output_gap), tuple(verdicts))
