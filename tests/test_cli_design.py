@@ -70,3 +70,23 @@ def test_loop_runs_a_user_plant_file(tmp_path, capsys):
     assert code == 0 and data["plant"].endswith(":MyPlant")
     assert data["tracking_rmse"] >= 0.0 and data["n_samples"] > 0
     assert main(["loop", "--plant", "no-such-plant", "--json"]) == 2
+
+
+@pytest.mark.slow
+def test_design_on_recorded_data(tmp_path, capsys):
+    import numpy as np
+
+    from hystnarx.plants import Backlash
+    from hystnarx.signals import filtered_noise
+
+    u = np.clip(1 + filtered_noise(8000, fs=800.0, cutoff=8.0, rms=2.0, seed=1), -3, 5)
+    y = Backlash(half_width=0.8, u_min=-3, u_max=5).simulate(u)
+    f = tmp_path / "rec.csv"
+    np.savetxt(f, np.column_stack([u, y]), delimiter=",", header="u,y", comments="")
+    out = tmp_path / "design.json"
+    code = main(["design", "--data", str(f), "--input", "u", "--output", "y", "--fs", "800",
+                 "-o", str(out), "--json", "-q"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    assert any("recorded data" in w for w in data["warnings"])
+    assert json.loads(out.read_text())["design"]["summary"]["sse_pct"] == data["sse_pct"]

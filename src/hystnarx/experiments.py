@@ -750,6 +750,13 @@ def _figures(res: dict[str, Any], out: Path) -> dict[str, Path]:
                 title=f"Tracking the Fig. 10 reference '{which}'",
             ),
         )
+    v = res["design"].design.verification
+    for run_, fname, title in ((v.step_run, "design_steps", "design_loop: verification steps"),
+                               (v.sine_run, "design_sine", "design_loop: sine tracking")):
+        if run_ is not None:
+            save(fname, plotting.step_responses(run_.t, run_.reference, {"output": run_.y},
+                                                xlabel="time (s)", ylabel="output y (V)",
+                                                title=title))
     return figs
 
 
@@ -967,6 +974,9 @@ def _report(res: dict[str, Any], metrics: dict[str, Any], figs: dict[str, Path])
         number_format="{:.3g}",
         caption="Verification steps of design_loop (ripple and SSE in % of the step)",
     )
+    for key in ("design_steps", "design_sine"):
+        if key in figs:
+            rep.figure(figs[key], caption=f"The loop designed by design_loop ({key[7:]}).")
     return rep
 
 

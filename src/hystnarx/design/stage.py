@@ -76,6 +76,8 @@ class DesignStage:
                        "overshoot_met": s.overshoot_met,
                        "limit_cycle_free": s.limit_cycle_free} for s in self.steps],
             "gains": self.design.gains.to_dict(),
+            "tuning_rule": self.design.tuning.rule,
+            "tuning_target_met": self.design.tuning.target_met,
             "lead": self.design.lead,
             "statement": self.statement(),
         }
