@@ -149,6 +149,17 @@ def test_design_loop_is_deterministic(dev_design):
     assert again.verification.sine_rmse == dev_design.verification.sine_rmse
 
 
+def test_feedforward_structure_on_the_development_backlash():
+    # the second plant the defaults were set on (not a zoo default): half-width 1 V, 20 ms lag
+    plant = Backlash(half_width=1.0, tau=0.02, u_min=-3.0, u_max=7.0, fs=1000.0, gain=1.5)
+    d = design_loop(plant, structure="feedforward", identification_s=10.0)
+    assert d.structure == "feedforward" and d.lead >= 1
+    assert d.tf == d.baseline.tf  # the PID corrects the plant input: tuned on the plant's TF
+    v = d.verification
+    assert v.stable and v.overshoot_pct <= 5.0
+    assert v.sine_rmse < d.baseline.verification.sine_rmse
+
+
 def test_design_loop_on_a_python_plant_without_inverse():
     d = design_loop(FirstOrderPython(), u_min=-2.0, u_max=2.0, compensate=False,
                     identification_s=6.0)
