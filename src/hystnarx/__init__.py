@@ -58,6 +58,10 @@ _LAZY = {
     "DAQ": "plants",
     "BoucWen": "plants",
     "reproduce": "experiments",
+    "design_loop": "design",
+    "LoopDesign": "design",
+    "Plant": "plants",
+    "CallablePlant": "plants.callable",
 }
 
 

@@ -33,7 +33,9 @@ from ._validation import check_choice, check_scalar
 from .analysis import bounding_structure, hysteresis_check, stability_interval
 from .closedloop import LoopResult, closed_loop
 from .control import PID, PIDGains, identify_tf, simc, tune_pid, validate_tf
+from .control.loopquality import step_quality
 from .control.tf import TransferFunction
+from .design.stage import design_stage
 from .errors import ConvergenceError, HystnarxError, InputError
 from .inverse import InverseCompensator, derive_inverse
 from .narx.identification import identify
@@ -115,10 +117,14 @@ METRIC_KEYS = {
     "gains": "PID gains per tuning (sample-time units: Ki per sample, Kd in samples)",
     "tuning_info": "crossover and achieved margins of the margin-based design",
     "table2": "per tuning × compensation: rise, settling (s) and steady-state error (%) "
-    "at the 2 V step and averaged over all steps",
+    "at the 2 V step and averaged over all steps; overshoot (% of the step, max and mean), "
+    "ripple after settling (V, max) and control effort (V/s, mean)",
     "tracking_rmse": "closed-loop RMSE (V) on the two Fig. 10 references",
     "tracking_rmse_reachable": "the same, leaving out reference values inside output_gap",
     "output_gap": "the band of outputs (V) with no stable equilibrium of the reconstruction",
+    "design": "hystnarx.design_loop on the circuit (series, no-overshoot goal): summary, "
+    "per-step overshoot / ripple / SSE, whether overshoot ≤ 5 % and no limit cycle outside "
+    "output_gap were met",
 }
 
 
@@ -300,6 +306,12 @@ def _step_metrics(res: LoopResult, starts: list[int], hold: int) -> dict[str, fl
         rise.append(info.rise_time)
         settle.append(info.settling_time)
         sse.append(info.steady_state_error)
+    quality = []
+    for s in starts:
+        level, before = float(res.reference[s]), float(res.reference[max(s - 1, 0)])
+        if level != before:
+            quality.append(step_quality(res.y[s:s + hold], res.u[s:s + hold], level=level,
+                                        fs=1.0 / (res.t[1] - res.t[0]), y_initial=before))
     # an unreached level counts as the whole hold time (and is visible in the figures)
     cap = hold / res.t.shape[0] * res.t[-1]
     rise = [cap if not np.isfinite(v) else v for v in rise]
@@ -311,6 +323,11 @@ def _step_metrics(res: LoopResult, starts: list[int], hold: int) -> dict[str, fl
         "settling_mean": float(np.mean(settle)),
         "sse_2v": float(sse[0]),
         "sse_mean": float(np.mean(sse)),
+        # loop quality (control.loopquality.step_quality), % of the step size / input per s
+        "overshoot_max": float(max(q.overshoot_pct for q in quality)),
+        "overshoot_mean": float(np.mean([q.overshoot_pct for q in quality])),
+        "ripple_max": float(max(q.ripple for q in quality)),
+        "effort_mean": float(np.mean([q.effort for q in quality])),
     }
 
 
@@ -408,7 +425,7 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
     """Run the pipeline; return every number and the arrays the figures need."""
     cfg = cfg.resolved()
     cfg.validate()
-    p = progress or Progress(7, enabled=False)
+    p = progress or Progress(8, enabled=False)
     res: dict[str, Any] = {"config": dataclasses.asdict(cfg)}
 
     with p.step("exciting the circuit (filtered noise, 800 Hz, 16-bit DAQ)"):
@@ -541,6 +558,12 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> dict[str, Any
                 else float("nan"),
             }
         res["tracking"] = tracking
+
+    with p.step("designing the loop with design_loop (no-overshoot goal)"):
+        res["design"] = design_stage(
+            make_plant(cfg, 9), u_min=-cfg.u_limit, u_max=cfg.u_limit, fs=cfg.fs,
+            seed=cfg.seed, output_gap=None if gap is None else (gap[0], gap[1]),
+            identification_s=cfg.identification_s)
     return res
 
 
@@ -592,8 +615,13 @@ def metrics_of(res: dict[str, Any]) -> dict[str, Any]:
             k: _finite_or_none(v["rmse_reachable"]) for k, v in res["tracking"].items()
         },
         "output_gap": res["output_gap"],
+        "design": res["design"].metrics(),
     }
     return m
+
+
+def _fmt3(v: float | None) -> str:
+    return "—" if v is None else f"{v:.3g}"
 
 
 def _finite_or_none(v: Any) -> float | None:
@@ -723,6 +751,13 @@ def _figures(res: dict[str, Any], out: Path) -> dict[str, Path]:
                 title=f"Tracking the Fig. 10 reference '{which}'",
             ),
         )
+    v = res["design"].design.verification
+    for run_, fname, title in ((v.step_run, "design_steps", "design_loop: verification steps"),
+                               (v.sine_run, "design_sine", "design_loop: sine tracking")):
+        if run_ is not None:
+            save(fname, plotting.step_responses(run_.t, run_.reference, {"output": run_.y},
+                                                xlabel="time (s)", ylabel="output y (V)",
+                                                title=title))
     return figs
 
 
@@ -871,6 +906,17 @@ def _report(res: dict[str, Any], metrics: dict[str, Any], figs: dict[str, Path])
         number_format="{:.3g}",
         caption="Table 2 beside the paper: rise and settling time (s), steady-state error (%)",
     )
+    rep.table(
+        [[label, v["metrics"]["overshoot_max"], v["metrics"]["overshoot_mean"],
+          v["metrics"]["ripple_max"], v["metrics"]["effort_mean"]]
+         for label, v in res["steps"].items()],
+        columns=["tuning", "overshoot max (%)", "overshoot mean (%)", "ripple max (V)",
+                 "effort mean (V/s)"],
+        number_format="{:.3g}",
+        caption="Table 2, loop quality: overshoot in % of each step, output ripple "
+        "(peak-to-peak over the last 20 % of the hold) and control effort (total variation "
+        "of u per second), over the same steps",
+    )
     rep.note(
         "Without compensation the PI limit-cycles on the circuit's branch jumps: its "
         "'rise time' is short only because the output oscillates through the levels; the "
@@ -908,6 +954,30 @@ def _report(res: dict[str, Any], metrics: dict[str, Any], figs: dict[str, Path])
         )
     for key in ("fig10a_tracking_sine", "fig10c_tracking_multi"):
         rep.figure(figs[key], caption=CAPTIONS[key])
+    stage = res["design"]
+    d = stage.design
+    summ = d.summary()
+    rep.section("The loop by design_loop (no-overshoot goal)")
+    rep.paragraph(
+        f"hystnarx.design_loop on the circuit behind the DAQ, seed {cfg['seed']}, no other "
+        f"setting: structure {d.structure}, lead {d.lead} sample(s), {d.tuning.rule}. "
+        f"Tracking RMSE on mid + 0.35·span·sin(4πt): "
+        f"{_fmt3(summ['tracking_rmse_compensated'])} V with the inverse, "
+        f"{_fmt3(summ['tracking_rmse_uncompensated'])} V without.")
+    rep.paragraph(f"Seed {cfg['seed']}: {stage.statement()}.")
+    rep.table(
+        [[s.level, "yes" if s.in_gap else "no", s.overshoot_pct, s.ripple_pct, s.sse_pct,
+          "met" if s.overshoot_met else "missed",
+          "met" if s.limit_cycle_free else ("in the band" if s.in_gap else "missed")]
+         for s in stage.steps],
+        columns=["level (V)", "in band", "overshoot (%)", "ripple (%)", "SSE (%)",
+                 "overshoot ≤ 5 %", "no limit cycle"],
+        number_format="{:.3g}",
+        caption="Verification steps of design_loop (ripple and SSE in % of the step)",
+    )
+    for key in ("design_steps", "design_sine"):
+        if key in figs:
+            rep.figure(figs[key], caption=f"The loop designed by design_loop ({key[7:]}).")
     return rep
 
 
@@ -927,7 +997,7 @@ def reproduce(
         raise InputError("out_dir", f"{str(out)!r} exists and is not a folder")
     if not out.parent.is_dir():
         raise InputError("out_dir", f"folder {str(out.parent)!r} does not exist")
-    with Progress(8, enabled=progress) as p:
+    with Progress(9, enabled=progress) as p:
         res = run(cfg, p)
         # the whole report is written into a temporary sibling folder and swapped in at the
         # end: never a partial folder, never new figures mixed with an older report
