@@ -30,7 +30,7 @@ LAYER = {
     "cli": 8, "cli._base": 8, "cli.models": 8, "cli.analyze": 8, "cli.inverse": 8,
     "cli.control": 8, "cli.loop": 8, "cli.design": 8, "__main__": 8,
     "control.loopquality": 1, "plants.callable": 2,
-    "design": 7, "design.compensation": 6, "design.simulate": 6, "design.result": 6,
+    "design": 7, "design.simulate": 6, "design.result": 6,
     "design.procedure": 6, "design.report": 7, "design.stage": 6,
 }
 

@@ -6,7 +6,7 @@ stated goal → closed-loop verification, for the paper's series structure (Fig.
 feed-forward + feedback structure; :class:`LoopDesign` holds every intermediate.
 """
 
-from .compensation import CompensationModel, identify_for_compensation
+from ..inverse import CompensationModel, identify_for_compensation
 from .procedure import design_loop, loop_input
 from .report import DesignSection, report_section
 from .result import LoopDesign, LoopVerification, TuningRecord

@@ -6,7 +6,7 @@ Stages (each recorded in the returned :class:`~hystnarx.design.result.LoopDesign
    range, :func:`~hystnarx.signals.filtered_noise`, cut-off ``fs/100``) — or the recorded
    data.
 2. **Identification for compensation**
-   (:func:`~hystnarx.design.compensation.identify_for_compensation`) and the analytical
+   (:func:`~hystnarx.inverse.identify_for_compensation`) and the analytical
    **inverse** (eq. 16, :class:`~hystnarx.inverse.InverseCompensator`).
 3. **Excitation and identification of the system the PID sees**, the excitation proposed by
    :func:`~hystnarx.control.excitation_for_tf`:
@@ -56,12 +56,11 @@ from ..control.loopquality import step_quality
 from ..control.tf import ControlWarning
 from ..control.tuning import fopdt_approximation, margins
 from ..errors import DivergenceError, HystnarxError, InputError
-from ..inverse import InverseCompensator
+from ..inverse import InverseCompensator, identify_for_compensation
 from ..plants import make_plant
 from ..plants.base import Plant
 from ..plants.callable import CallablePlant
 from ..signals import filtered_noise, triangle
-from .compensation import identify_for_compensation
 from .result import LoopDesign, LoopVerification, TuningRecord
 from .simulate import run_loop
 
