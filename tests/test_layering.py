@@ -23,9 +23,9 @@ LAYER = {
     "paper_structure": 5, "baselines": 5,
     "control": 1, "closedloop": 6, "adaptive_scenarios": 6,
     "narx.online": 4, "inverse.adaptive": 5,
-    "plotting": 7, "report": 7, "experiments": 7,
+    "plotting": 7, "report": 7, "experiments": 7, "sweep": 7,
     "cli": 8, "cli._base": 8, "cli.models": 8, "cli.analyze": 8, "cli.inverse": 8,
-    "cli.control": 8, "cli.loop": 8, "__main__": 8,
+    "cli.control": 8, "cli.loop": 8, "cli.sweep": 8, "__main__": 8,
 }
 
 

@@ -41,6 +41,7 @@ __all__ = [
     "save_figure",
     "simulation_figure",
     "step_responses",
+    "sweep_histograms",
     "time_series",
     "tracking",
     "xy_loops",
@@ -485,4 +486,43 @@ def loop_figure(t: ArrayLike, reference: ArrayLike, y: ArrayLike, u: ArrayLike) 
     for ax in (ax1, ax2):
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
+    return fig
+
+
+def sweep_histograms(
+    data: Mapping[str, Mapping[str, ArrayLike]], *, title: str | None = None, bins: int = 30
+) -> Figure:
+    """Histograms of a robustness sweep's measures, one panel per measure.
+
+    Parameters
+    ----------
+    data : mapping
+        ``{measure: {loop label: values}}``, e.g. ``{"rmse": {"compensated": …,
+        "uncompensated": …}}``; non-finite values (diverged or failed variants) are left
+        out and counted in the legend.
+    title : str, optional
+    bins : int
+        Bins per panel (shared by the loops of a panel).
+    """
+    if not isinstance(data, Mapping) or not data:
+        raise InputError("data", "must be a non-empty dict {measure: {label: values}}")
+    labels = {"rmse": "tracking RMSE (output units)", "overshoot_pct": "overshoot (% of step)",
+              "sse_pct": "steady-state error (% of step)", "ripple_pct": "ripple (% of step)"}
+    fig, axes = new_figure(1, len(data), figsize=(3.2 * len(data), 3.0))
+    with _style():
+        for ax, (measure, series) in zip(axes[0], data.items()):
+            vals = {str(k): np.asarray(v, dtype=float).reshape(-1) for k, v in series.items()}
+            finite = [v[np.isfinite(v)] for v in vals.values()]
+            allv = np.concatenate(finite) if finite else np.zeros(0)
+            edges = (np.histogram_bin_edges(allv, bins=bins) if allv.size
+                     else np.linspace(0.0, 1.0, bins + 1))
+            for i, (label, v) in enumerate(vals.items()):
+                ok = v[np.isfinite(v)]
+                missing = v.size - ok.size
+                name = label + (f" ({missing} n/a)" if missing else "")
+                ax.hist(ok, bins=edges, alpha=0.6, color=_COLORS[i % len(_COLORS)], label=name)
+            _finish_axes(ax, xlabel=labels.get(measure, measure), ylabel="variants",
+                         title=None, legend=True)
+        if title:
+            fig.suptitle(title)
     return fig
