@@ -54,7 +54,7 @@ from ._base import (
 __all__ = ["CLIError", "build_parser", "main"]
 
 #: The command modules, imported in this order: it is the order of ``hystnarx --help``.
-COMMAND_GROUPS = ("models", "analyze", "inverse", "control", "loop")
+COMMAND_GROUPS = ("models", "analyze", "inverse", "control", "loop", "sweep")
 for _group in COMMAND_GROUPS:
     importlib.import_module(f".{_group}", __name__)
 
