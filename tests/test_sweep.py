@@ -160,6 +160,17 @@ def test_a_variant_with_an_invalid_parameter_is_reported_and_the_sweep_goes_on(s
     assert all(np.isfinite(r["comp_rmse"]) and r["error"] == "" for r in good)
 
 
+def test_chunking_does_not_change_the_table_and_isolates_failures(spec, short_refs):
+    bad = {"half_width": ("uniform", -0.5, 0.8)}
+    one = _sweep(spec, short_refs, n_variants=6, n_workers=1, parameters=bad, chunk_size=1)
+    three = _sweep(spec, short_refs, n_variants=6, n_workers=1, parameters=bad, chunk_size=4)
+    _same_rows(one, three)
+    assert [f["index"] for f in one.failures] == [f["index"] for f in three.failures]
+    negative = [r["index"] for r in three.rows if r["half_width"] < 0]
+    assert [f["index"] for f in three.failures] == negative
+    assert 0 < len(negative) < 6  # the failing variants' chunk-mates have results
+
+
 def test_two_local_processes_give_the_serial_table(spec, short_refs):
     _same_rows(_sweep(spec, short_refs, n_workers=1), _sweep(spec, short_refs, n_workers=2))
 
@@ -199,7 +210,7 @@ def dask_client():
 
 def test_local_cluster_gives_the_same_table_as_the_local_path(spec, short_refs, dask_client):
     local = _sweep(spec, short_refs, n_workers=1)
-    dask = _sweep(spec, short_refs, scheduler=dask_client)
+    dask = _sweep(spec, short_refs, scheduler=dask_client, chunk_size=2)
     _same_rows(local, dask)
 
 

@@ -47,6 +47,7 @@ import itertools
 import math
 import os
 import time
+import traceback
 import uuid
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
@@ -461,9 +462,29 @@ def _compensator(shared: Mapping[str, Any]) -> InverseCompensator | None:
     return _WORKER_CACHE[token]
 
 
-def _sweep_task(shared: Mapping[str, Any], config: Mapping[str, Any], seed: int) -> dict:
+def _sweep_chunk(shared: Mapping[str, Any], configs: Sequence[Mapping[str, Any]],
+                 seed: int) -> list[dict]:
+    """A task: consecutive variants, each ``{"value": …}`` or ``{"error", "traceback"}``.
+
+    A variant that raises does not stop the others of its chunk (nor the sweep).
+    """
+    del seed  # the variants' randomness was drawn up front (their "noise_seed")
+    out = []
+    for config in configs:
+        t0 = time.perf_counter()
+        try:
+            value = _variant(shared, config)
+        except Exception as exc:  # a failing variant is a row, never the end of the run
+            out.append({"error": f"{type(exc).__name__}: {exc}",
+                        "traceback": traceback.format_exc(),
+                        "time_s": time.perf_counter() - t0})
+        else:
+            out.append({"value": value, "time_s": time.perf_counter() - t0})
+    return out
+
+
+def _variant(shared: Mapping[str, Any], config: Mapping[str, Any]) -> dict:
     """One variant: build its plant, run the compensated and uncompensated loops."""
-    del seed  # the variant's randomness was drawn up front (config["noise_seed"])
     spec: LoopSpec = shared["spec"]
     plant = _build_plant(spec, config["values"])
     refs = shared["references"][config["reference_set"]]
@@ -510,6 +531,8 @@ class SweepResult:
     seed : int
     time_s : float
         Wall time of the sweep (s).
+    task_times_s : list of float
+        Time spent computing each variant on its worker (s), in variant order.
     """
 
     rows: list[dict[str, Any]]
@@ -597,26 +620,27 @@ class SweepResult:
         return sweep_histograms(data, title=f"{len(self.rows)} variants, seed {self.seed}")
 
 
-def _rows(configs, results, spec: LoopSpec, names: list[str]):
+def _rows(configs, outcomes, spec: LoopSpec, names: list[str]):
     loops = [lp for lp, on in (("comp", spec.model is not None),
                                ("uncomp", spec.compare_uncompensated)) if on]
     cols = ["index", "reference_set", "noise_seed", *names]
     cols += [f"{lp}_{m}" for lp in loops for m in (*MEASURES, "stable", "diverged")]
     cols.append("error")
     rows, failures = [], []
-    for cfg, res in zip(configs, results):
+    for cfg, res in zip(configs, outcomes):
         row: dict[str, Any] = {"index": cfg["index"], "reference_set": cfg["reference_set"],
                                "noise_seed": cfg["noise_seed"], **cfg["values"]}
+        error = res.get("error")
         for lp in loops:
-            rec = res.value[lp] if res.ok else {}
+            rec = res["value"][lp] if error is None else {}
             for m in MEASURES:
                 row[f"{lp}_{m}"] = float(rec.get(m, math.nan))
             row[f"{lp}_stable"] = bool(rec.get("stable", False))
             row[f"{lp}_diverged"] = bool(rec.get("diverged", False))
-        row["error"] = res.error or ""
-        if not res.ok:
-            failures.append({"index": cfg["index"], "config": cfg, "error": res.error,
-                             "traceback": res.traceback})
+        row["error"] = error or ""
+        if error is not None:
+            failures.append({"index": cfg["index"], "config": cfg, "error": error,
+                             "traceback": res.get("traceback")})
         rows.append(row)
     return rows, cols, failures
 
@@ -638,6 +662,7 @@ def robustness_sweep(
     ripple_limit_pct: float = 5.0,
     scheduler: Any = None,
     n_workers: int | None = None,
+    chunk_size: int | None = None,
     seed: int = 0,
     progress: bool | Callable[[int, int, int], None] = True,
 ) -> SweepResult:
@@ -675,6 +700,10 @@ def robustness_sweep(
         Where and how the variants run: see :func:`hystnarx.execution.run_tasks` (local
         processes by default, ``"local"`` a Dask ``LocalCluster``, ``"tcp://host:8786"``
         an existing Dask cluster).
+    chunk_size : int, optional
+        Variants per task (default ``n_variants // 64``, between 1 and 32): a circuit
+        variant takes milliseconds, less than a task's round trip, so consecutive variants
+        travel together. The table does not depend on it; the progress counter counts tasks.
     seed : int
         Seed of the draws. The table depends on it only (not on the workers).
 
@@ -714,9 +743,20 @@ def robustness_sweep(
         "ripple_limit_pct": check_scalar(ripple_limit_pct, "ripple_limit_pct", positive=True),
     }
     t0 = time.perf_counter()
-    results = run_tasks(_sweep_task, configs, shared=shared, seed=seed, scheduler=scheduler,
+    if chunk_size is None:
+        chunk_size = max(1, min(32, len(configs) // 64))
+    chunk_size = int(check_scalar(chunk_size, "chunk_size", integer=True, low=1))
+    chunks = [configs[i:i + chunk_size] for i in range(0, len(configs), chunk_size)]
+    results = run_tasks(_sweep_chunk, chunks, shared=shared, seed=seed, scheduler=scheduler,
                         n_workers=n_workers, progress=progress)
+    outcomes: list[dict] = []
+    for chunk, r in zip(chunks, results):
+        if r.ok:
+            outcomes += r.value
+        else:  # the task itself failed (its worker died twice, …): every variant of it
+            outcomes += [{"error": r.error, "traceback": r.traceback, "time_s": 0.0}] * len(chunk)
     wall = time.perf_counter() - t0
     names = list(configs[0]["values"]) if configs else []
-    rows, cols, failures = _rows(configs, results, loop, names)
-    return SweepResult(rows, cols, names, failures, seed, wall, [r.time_s for r in results])
+    rows, cols, failures = _rows(configs, outcomes, loop, names)
+    return SweepResult(rows, cols, names, failures, seed, wall,
+                       [o["time_s"] for o in outcomes])
