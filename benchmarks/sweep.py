@@ -17,16 +17,18 @@
 Each is run with 1 worker (in the calling process, numba kernels warm: the reference) and
 with 2 local processes (``hystnarx.execution.run_tasks``; fresh worker processes, which load
 or compile their kernels: the cost a user pays). ``deterministic`` says whether the 1- and
-2-worker sweep tables are identical (every cell, bitwise). ``per_task_overhead_ms`` is
-``2 × (wall per extra variant on 2 workers) − mean task time``: time not spent inside a
-task (pickling, scheduling), from the slope of the 2-process wall time between a 2-variant
-and the full sweep; ``worker_startup_s`` is the wall time of the 2-variant sweep (process
-start, imports, kernel compilation in each fresh worker). The 64-worker figure is an **estimate**:
-``start-up + tasks × mean task time / 64 + tasks × overhead / 64``, with the start-up and
-per-task figures measured here. ``control_*`` is the same 1-vs-2 comparison for a pure-Python
-CPU-bound task of ~50 ms, and ``*_task_slowdown_2_workers`` the median time inside a task
-with 2 workers over that with 1 (1.0: a free second core; 2.0: the two workers share one):
-on a shared machine they show how much of a second core was available during the run.
+2-worker sweep tables are identical (every cell, bitwise).
+``per_task_overhead_ms`` is ``2 × (wall per extra variant on 2 workers) − mean variant
+time``, per variant: time not spent computing (pickling, scheduling, and any slowdown from
+sharing a core; the sweep sends variants in chunks), from the slope of the 2-process wall
+time between a 2-variant and the full sweep; ``worker_startup_s`` is the wall time of the
+2-variant sweep (process start, imports, kernel compilation in each fresh worker). The
+64-worker figure is an **estimate**: ``start-up + variants × (mean variant time +
+overhead) / 64``, with the figures measured here. ``control_*`` is the same 1-vs-2
+comparison for a pure-Python CPU-bound task of ~50 ms, and ``*_task_slowdown_2_workers``
+the median time inside a task with 2 workers over that with 1 (1.0: a free second core;
+2.0: the two workers share one): on a shared machine they show how much of a second core
+was available during the run.
 
 Run:  python benchmarks/sweep.py [--variants 1000] [--candidates-quick] [--dask] [--json]
 With --json one JSON object goes to stdout (at least speedup_2_vs_1, sweep_1000_s,
