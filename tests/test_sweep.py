@@ -246,3 +246,18 @@ def test_a_worker_killed_mid_sweep_loses_no_result(spec, short_refs):
     finally:
         client.close()
         cluster.close()
+
+
+@pytest.mark.slow
+def test_a_worker_with_two_threads_gives_the_serial_table(spec, short_refs):
+    """Tasks running concurrently in one worker's threads do not share a compensator."""
+    distributed = pytest.importorskip("dask.distributed")
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True,
+                                       dashboard_address=":0")
+    client = distributed.Client(cluster)
+    try:
+        res = _sweep(spec, short_refs, n_variants=16, scheduler=client, chunk_size=1)
+        _same_rows(_sweep(spec, short_refs, n_variants=16, n_workers=1), res)
+    finally:
+        client.close()
+        cluster.close()

@@ -46,6 +46,7 @@ import io
 import itertools
 import math
 import os
+import threading
 import time
 import traceback
 import uuid
@@ -446,20 +447,25 @@ def _run_loop(spec: LoopSpec, plant: Any, refs: Mapping[str, np.ndarray], *, pid
             "ripple_pct": rip, "stable": not rip > ripple_limit_pct, "diverged": False}
 
 
-_WORKER_CACHE: dict[str, Any] = {}
+_WORKER_CACHE: dict[tuple[str, int], Any] = {}
 
 
 def _compensator(shared: Mapping[str, Any]) -> InverseCompensator | None:
-    """The run's compensator, built once per worker (the loop resets it before each run)."""
+    """The run's compensator, built once per worker thread (the loop resets its state).
+
+    One per thread: a Dask worker with several threads runs tasks concurrently, and a
+    compensator carries state during a run.
+    """
     spec: LoopSpec = shared["spec"]
     if spec.model is None:
         return None
-    token = shared["token"]
-    if token not in _WORKER_CACHE:
-        _WORKER_CACHE.clear()
-        _WORKER_CACHE[token] = InverseCompensator(spec.model, sign_mode=spec.sign_mode,
-                                                  u_min=spec.u_min, u_max=spec.u_max)
-    return _WORKER_CACHE[token]
+    key = (shared["token"], threading.get_ident())
+    if key not in _WORKER_CACHE:
+        for k in [k for k in _WORKER_CACHE if k[0] != key[0]]:  # an earlier sweep's
+            _WORKER_CACHE.pop(k, None)
+        _WORKER_CACHE[key] = InverseCompensator(spec.model, sign_mode=spec.sign_mode,
+                                                u_min=spec.u_min, u_max=spec.u_max)
+    return _WORKER_CACHE[key]
 
 
 def _sweep_chunk(shared: Mapping[str, Any], configs: Sequence[Mapping[str, Any]],
