@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
-from numba import njit
 from numpy.typing import ArrayLike
 
 from .._validation import as_inputs, as_signal, check_choice, check_scalar
@@ -24,7 +23,7 @@ from ..errors import InputError, RankDeficiencyError
 from ..limits import IDENTIFY_BLOCK_BYTES, check_limit
 from .lowered import TermTable, regressor_matrix, signal_matrix
 from .model import PolynomialNARX
-from .streaming import block_rows, frols_on_r, stacked_r
+from .streaming import block_rows, frols_kernel, frols_on_r, stacked_r
 from .terms import (
     NOISE,
     Cluster,
@@ -186,7 +185,7 @@ def frols(
     )
     kmax = min(kmax, m, n - 1)
     tol_sum = -1.0 if err_tol is None else float(err_tol)
-    order_a, err_a, var_a = _frols_kernel(W, b, kmax, tol_sum)
+    order_a, err_a, var_a = frols_kernel(W, b, b[:0], float(n), kmax, tol_sum, True)
     order, errs, var = list(order_a), list(err_a), list(var_a)
     sizes = np.arange(1, len(order) + 1)
     var_a = np.asarray(var)
@@ -240,86 +239,6 @@ def prune(
             break
         del keep[j]
     return [cols[i] for i in keep]
-
-
-@njit(cache=True)
-def _frols_kernel(W, b, kmax, err_tol):  # pragma: no cover - compiled
-    """Modified Gram–Schmidt FROLS on the rows of ``W`` (candidates × samples), in place."""
-    m, n = W.shape
-    yy = 0.0
-    for i in range(n):
-        yy += b[i] * b[i]
-    if yy == 0.0:
-        yy = 2.220446049250313e-16
-    ww = np.empty(m)
-    wb = np.empty(m)
-    norm0 = np.empty(m)
-    for j in range(m):
-        s1 = 0.0
-        s2 = 0.0
-        for i in range(n):
-            s1 += W[j, i] * W[j, i]
-            s2 += W[j, i] * b[i]
-        ww[j] = s1
-        wb[j] = s2
-        norm0[j] = max(s1, 1e-300)
-    active = np.ones(m, dtype=np.bool_)
-    r = b.copy()
-    order = np.empty(kmax, dtype=np.int64)
-    errs = np.empty(kmax)
-    var = np.empty(kmax)
-    total = 0.0
-    count = 0
-    for _step in range(kmax):
-        best = -1
-        best_err = -1.0
-        for j in range(m):
-            if active[j] and ww[j] > 1e-10 * norm0[j]:
-                e = wb[j] * wb[j] / (ww[j] * yy)
-                if e > best_err:
-                    best_err = e
-                    best = j
-        if best < 0:
-            break
-        active[best] = False
-        q = W[best]
-        qq = ww[best]
-        qr = 0.0
-        for i in range(n):
-            qr += q[i] * r[i]
-        c = qr / qq
-        mean = 0.0
-        for i in range(n):
-            r[i] -= c * q[i]
-            mean += r[i]
-        mean /= n
-        ss = 0.0
-        for i in range(n):
-            ss += (r[i] - mean) ** 2
-        order[count] = best
-        errs[count] = best_err
-        var[count] = ss / (n - 1)
-        count += 1
-        total += best_err
-        for j in range(m):
-            if not active[j]:
-                continue
-            w = W[j]
-            d = 0.0
-            for i in range(n):
-                d += q[i] * w[i]
-            f = d / qq
-            s1 = 0.0
-            s2 = 0.0
-            for i in range(n):
-                w[i] -= f * q[i]
-                s1 += w[i] * w[i]
-                s2 += w[i] * b[i]
-            ww[j] = s1
-            wb[j] = s2
-        if err_tol >= 0.0 and total >= err_tol:
-            break
-    return order[:count], errs[:count], var[:count]
 
 
 def _pick_size(crit: np.ndarray, rule: str) -> int:

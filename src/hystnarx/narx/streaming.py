@@ -85,15 +85,17 @@ def frols_on_r(R: np.ndarray, n_samples: int, kmax: int, err_tol: float):
     W = np.array(R[:, :m].T, order="C", copy=True)
     b = np.ascontiguousarray(R[:, m])
     ones = np.ascontiguousarray(R[:, m + 1])
-    return _frols_r_kernel(W, b, ones, float(n_samples), kmax, err_tol)
+    return frols_kernel(W, b, ones, float(n_samples), kmax, err_tol, False)
 
 
 @njit(cache=True)
-def _frols_r_kernel(W, b, ones, n, kmax, err_tol):  # pragma: no cover - compiled
-    """:func:`~hystnarx.narx.identification._frols_kernel` with inner products taken on R.
+def frols_kernel(W, b, ones, n, kmax, err_tol, on_samples):  # pragma: no cover - compiled
+    """Modified Gram–Schmidt FROLS on the rows of ``W`` (candidates × columns), in place.
 
-    The residual mean is ``⟨1, r⟩ / n`` and its sum of squares ``⟨r, r⟩ − n·mean²``: the
-    column of ones of R stands in for the N samples.
+    ``on_samples``: the columns are the N samples themselves (``ones`` unused); the residual
+    variance is ``Σ (r − mean)² / (N − 1)``. Otherwise the columns are those of the stacked R
+    (module docstring): the residual mean is ``⟨1, r⟩ / n`` and its sum of squares
+    ``⟨r, r⟩ − n·mean²``, the column of ones of R standing in for the N samples.
     """
     m, p = W.shape
     yy = 0.0
@@ -142,12 +144,15 @@ def _frols_r_kernel(W, b, ones, n, kmax, err_tol):  # pragma: no cover - compile
         rr = 0.0
         for i in range(p):
             r[i] -= c * q[i]
-            s1r += ones[i] * r[i]
+            s1r += r[i] if on_samples else ones[i] * r[i]
             rr += r[i] * r[i]
         mean = s1r / n
-        ss = rr - n * mean * mean
-        if ss < 0.0:
+        if on_samples:
             ss = 0.0
+            for i in range(p):
+                ss += (r[i] - mean) ** 2
+        else:
+            ss = max(rr - n * mean * mean, 0.0)
         order[count] = best
         errs[count] = best_err
         var[count] = ss / (n - 1)
