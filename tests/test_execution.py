@@ -154,3 +154,24 @@ def test_dask_local_cluster_by_name():
     pytest.importorskip("dask.distributed")
     res = run_tasks(fails_on_three, [1, 2], scheduler="local", n_workers=1, progress=False)
     assert [r.value for r in res] == [10, 20]
+
+
+@pytest.mark.parametrize("guarded", [False, True])
+def test_default_workers_respect_a_script_without_main_guard(tmp_path, guarded):
+    """Regression: a plain script calling design_loop / structure_search broke the pool.
+
+    Worker processes re-run a ``__main__`` script; without the guard the default is one
+    (in-process) worker, with it every core.
+    """
+    import subprocess
+    import sys
+
+    body = "from hystnarx.execution import available_workers, workers_used\n"
+    call = "print(workers_used(None), available_workers())\n"
+    src = body + ('if __name__ == "__main__":\n    ' + call if guarded else call)
+    script = tmp_path / "user_script.py"
+    script.write_text(src)
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         check=True).stdout.split()
+    used, cores = int(out[0]), int(out[1])
+    assert used == (cores if guarded else 1)

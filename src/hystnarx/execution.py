@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import re
 import sys
 import time
 import traceback
@@ -53,6 +54,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
@@ -61,7 +63,7 @@ from ._progress import format_duration
 from ._validation import check_scalar
 from .errors import InputError
 
-__all__ = ["TaskResult", "available_workers", "run_tasks", "task_seed"]
+__all__ = ["TaskResult", "available_workers", "run_tasks", "task_seed", "workers_used"]
 
 TaskFunc = Callable[[Any, Any, int], Any]
 
@@ -117,6 +119,36 @@ def available_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
         return max(1, os.cpu_count() or 1)
+
+
+_GUARD = re.compile(r"""^if\s+__name__\s*==\s*['"]__main__['"]\s*:""", re.M)
+
+
+def _main_reimport_safe() -> bool:
+    """Whether worker processes may start: they re-run a script that has no main guard.
+
+    Local worker processes (forkserver / spawn) import the ``__main__`` script again; one
+    without ``if __name__ == "__main__":`` would run its own top-level calls in every worker
+    and the pool would break. Such a script gets ``n_workers=1`` by default (it can still
+    ask for more, after adding the guard). Interactive sessions and guarded scripts — the
+    ``hystnarx`` command, pytest, sphinx-build — are safe.
+    """
+    path = getattr(sys.modules.get("__main__"), "__file__", None)
+    if path is None:
+        return True
+    try:
+        source = Path(path).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return False
+    return _GUARD.search(source) is not None
+
+
+def workers_used(n_workers: int | None, scheduler: Any = None) -> int | None:
+    """The worker count ``run_tasks`` uses for ``n_workers=None``: every core, or 1 locally
+    when the ``__main__`` script has no main guard (:func:`_main_reimport_safe`)."""
+    if n_workers is not None:
+        return n_workers
+    return available_workers() if scheduler is not None or _main_reimport_safe() else 1
 
 
 # ----------------------------------------------------------------- one task
@@ -396,8 +428,7 @@ def run_tasks(
         raise InputError("configs", f"must be a sequence of configurations, got {configs!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError("seed", f"must be a non-negative integer, got {seed!r}")
-    if n_workers is None:
-        n_workers = available_workers()
+    n_workers = workers_used(n_workers, scheduler)
     n_workers = int(check_scalar(n_workers, "n_workers", integer=True, low=1))
     tasks = [(i, c, task_seed(seed, i)) for i, c in enumerate(configs)]
     counter = _Counter(len(tasks), progress)

@@ -56,7 +56,7 @@ from numpy.typing import ArrayLike
 
 from .._validation import as_inputs, as_signal, check_choice, check_scalar
 from ..errors import ConvergenceError, HystnarxError, InputError
-from ..execution import available_workers, run_tasks
+from ..execution import run_tasks, workers_used
 from .identification import frols, least_squares
 from .identification import prune as prune_one_step
 from .model import PolynomialNARX
@@ -721,8 +721,6 @@ def structure_search(
             "prune_options": dict(prune_options or {}),
         },
     }
-    if n_workers is None:
-        n_workers = available_workers()
     t0 = time.perf_counter()
     results = run_tasks(
         _search_task, cands, shared=shared, seed=seed, scheduler=scheduler,
@@ -768,7 +766,8 @@ def structure_search(
     }
     best_model = PolynomialNARX(best_model.terms, best_model.coefficients,
                                 n_inputs=n_inputs, metadata=meta)
-    return SearchResult(eligible + rest, best_model, best, delay, n_workers, wall, extra)
+    used = workers_used(n_workers, scheduler)
+    return SearchResult(eligible + rest, best_model, best, delay, used, wall, extra)
 
 
 def _apply_accept(rows, accept, n_inputs) -> tuple[str, ...]:
