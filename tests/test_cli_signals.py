@@ -61,8 +61,14 @@ def wait_for(proc: subprocess.Popen, text: str, timeout: float = 300) -> str:
 
 
 def interrupt(proc: subprocess.Popen, sig: int, seen: str) -> tuple[int, list[str]]:
-    """Send ``sig``; return the exit status and every stderr line of the run."""
-    proc.send_signal(sig)
+    """Send ``sig``; return the exit status and every stderr line of the run.
+
+    ``proc.finished_first`` tells whether the command had already ended (its work done)
+    before the signal could be sent: such a try says nothing about signal handling.
+    """
+    proc.finished_first = proc.poll() is not None
+    if not proc.finished_first:
+        proc.send_signal(sig)
     _, rest = proc.communicate(timeout=300)
     return proc.returncode, [ln for ln in (seen + rest.decode()).splitlines() if ln.strip()]
 
@@ -95,15 +101,28 @@ def long_record(tmp_path_factory) -> Path:
 
 def _identify_tries(root: Path, tries: int, seed: int) -> None:
     rng = random.Random(seed)
-    for _ in range(tries):
+    longest = 1.5  # s after FROLS starts; shortened when the run ends first (a fast machine)
+    done = 0
+    for _ in range(4 * tries):
         out = root / "model.json"
+        out.unlink(missing_ok=True)
         proc = start(["identify", "long.csv", "--input", "u", "--output", "y", "--degree", "2",
                       "--y-lags", "3", "--x-lags", "3", "-o", out], root)
         seen = wait_for(proc, "identifying from")  # the compiled FROLS starts now
-        time.sleep(rng.uniform(0.0, 1.5))
+        time.sleep(rng.uniform(0.0, longest))
         rc, lines = interrupt(proc, signal.SIGINT, seen)
+        if proc.finished_first or (rc == 0 and out.exists()):
+            # the run had ended, or its work was done and written (a signal while the
+            # process shuts down is ignored): nothing interrupted; try sooner
+            assert rc == 0 and out.exists(), (rc, lines)
+            longest /= 2
+            continue
         assert_interrupted(rc, lines, signal.SIGINT)
         assert not out.exists() and not leftovers(root)
+        done += 1
+        if done == tries:
+            return
+    raise AssertionError(f"only {done} of {tries} runs were still going when signalled")
 
 
 def test_sigint_during_identify(long_record):

@@ -19,6 +19,9 @@ def _early_exit(signum: int, frame: object) -> None:
     os._exit(128 + signum)
 
 
+_early_exit.ends_the_process = True  # type: ignore[attr-defined]
+
+
 def _install_early_handlers() -> None:
     for name in ("SIGINT", "SIGTERM"):
         sig = getattr(signal, name, None)

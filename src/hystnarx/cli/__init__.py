@@ -140,7 +140,9 @@ def _signals_end_the_run() -> Iterator[None]:
     """SIGINT / SIGTERM: remove temporaries, one line on stderr, exit 128 + signal number.
 
     Only in the main thread (elsewhere Python cannot install handlers); the previous handlers
-    are restored afterwards, so in-process callers (tests) get theirs back.
+    are restored afterwards, so in-process callers (tests) get theirs back. Run as the
+    ``hystnarx`` process (``__main__.run``), a signal after the command's work is done is
+    ignored: the results are complete and the process is only shutting down.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -156,7 +158,7 @@ def _signals_end_the_run() -> Iterator[None]:
         yield
     finally:
         for sig, old in previous.items():
-            signal.signal(sig, old)
+            signal.signal(sig, signal.SIG_IGN if getattr(old, "ends_the_process", False) else old)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
