@@ -66,6 +66,7 @@ from scipy.signal import lfilter
 
 from ._validation import as_signal, check_choice, check_same_length, check_scalar
 from .errors import InputError, NotInvertibleError
+from .plants.prandtl_ishlinskii import play
 
 __all__ = [
     "PIInverseCompensator",
@@ -80,24 +81,13 @@ _OE_MAX_NFEV = 40  # output-error refinement: trust-region iterations at most
 
 # ------------------------------------------------------------------------- kernels
 @njit(cache=True)
-def _play(z, u, r):  # pragma: no cover - compiled
-    lo = u - r
-    hi = u + r
-    if z < lo:
-        return lo
-    if z > hi:
-        return hi
-    return z
-
-
-@njit(cache=True)
 def _play_matrix(u, thr, z):  # pragma: no cover - compiled
     n = u.shape[0]
     m = thr.shape[0]
     out = np.empty((n, m))
     for k in range(n):
         for i in range(m):
-            z[i] = _play(z[i], u[k], thr[i])
+            z[i] = play(z[i], u[k], thr[i])
             out[k, i] = z[i]
     return out
 
@@ -116,13 +106,13 @@ def _inverse_step(state, thr, w, cum, thr_inv, w_inv, lo, hi, y):  # pragma: no 
     for i in range(n - 1, -1, -1):
         zi = cum[i] * state[i] + tail
         tail += w[i] * state[i]
-        u += w_inv[i] * _play(zi, y, thr_inv[i])
+        u += w_inv[i] * play(zi, y, thr_inv[i])
     if u < lo:
         u = lo
     elif u > hi:
         u = hi
     for i in range(n):
-        state[i] = _play(state[i], u, thr[i])
+        state[i] = play(state[i], u, thr[i])
     return u
 
 

@@ -73,7 +73,8 @@ def default_pi_weights(n_operators: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def _play(z, u, r):  # pragma: no cover - compiled
+def play(z, u, r):  # pragma: no cover - compiled
+    """Play operator of threshold ``r``: the state ``z`` moved into ``[u − r, u + r]``."""
     lo = u - r
     hi = u + r
     if z < lo:
@@ -91,7 +92,7 @@ def pi_step(p, s, u):  # pragma: no cover - compiled
     n = int(p[_P_N])
     v = 0.0
     for i in range(n):
-        z = _play(s[_S_PLAY + i], u, ws * p[_P_THR + i])
+        z = play(s[_S_PLAY + i], u, ws * p[_P_THR + i])
         s[_S_PLAY + i] = z
         v += p[_P_THR + n + i] * z
     s[_S_K] = k + 1.0
@@ -105,7 +106,7 @@ def _pi_static(u, thr, w, z):  # pragma: no cover - compiled
     for k in range(n):
         acc = 0.0
         for i in range(thr.shape[0]):
-            z[i] = _play(z[i], u[k], thr[i])
+            z[i] = play(z[i], u[k], thr[i])
             acc += w[i] * z[i]
         out[k] = acc
     return out
