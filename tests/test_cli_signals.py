@@ -182,7 +182,7 @@ def test_sigint_while_reproduce_writes_keeps_the_old_report(long_record):
 
 
 def test_sigterm_during_a_large_output_write(long_record):
-    """Either the whole file (exit 0) or none and no temporary left (exit 143)."""
+    """Either the whole file or none (exit 143), and no temporary left."""
     root = long_record
     paper_model().save(root / "eq13.json")
     rng = random.Random(6)
@@ -195,8 +195,9 @@ def test_sigterm_during_a_large_output_write(long_record):
         time.sleep(rng.uniform(0.0, 1.0))
         rc, lines = interrupt(proc, signal.SIGTERM, seen)
         assert not leftovers(root)
-        if rc == 0:
+        if out.exists():  # written whole before the signal (exit 0, or 143 if it came
+            # between the final rename and the end of the command): never a partial file
+            assert rc in (0, 128 + signal.SIGTERM), (rc, lines)
             assert out.read_text().count("\n") == 150_000 + 2
         else:
             assert_interrupted(rc, lines, signal.SIGTERM)
-            assert not out.exists()
