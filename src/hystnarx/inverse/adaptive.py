@@ -450,8 +450,8 @@ class AdaptiveInverseCompensator:
     # ------------------------------------------------------------------ stepping
     def step(self, r_next: float, *, y: float) -> float:
         """Input ``u_k`` for reference ``r_{k+L}`` and measured ``y_k`` (RLS, then the law)."""
-        r = _finite(r_next, "r_next")
-        ym = _finite(y, "y")
+        r = check_scalar(r_next, "r_next")
+        ym = check_scalar(y, "y")
         u = adaptive_step(self._params, self._state, r, ym)
         self.last_flag_ = AdaptiveFlag(int(self._state[int(self._params[A_OAD]) + AD_FLAG]))
         return float(u)
@@ -466,12 +466,3 @@ class AdaptiveInverseCompensator:
                 f"forgetting={self.forgetting:g}, p0={self.p0:g}, gain_min={self.gain_min:g}, "
                 f"root_max={self.root_max:g})")
 
-
-def _finite(v: Any, name: str) -> float:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise InputError(name, f"must be a number, got {type(v).__name__}") from None
-    if not math.isfinite(f):
-        raise InputError(name, f"must be finite, got {f}")
-    return f

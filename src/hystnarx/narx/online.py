@@ -586,10 +586,10 @@ class OnlineNARX:
         ``e_k = y_k − ψ_kᵀ θ̂_{k−1}`` is the a-priori prediction error (0.0 while the history
         is filling, the first ``model.start`` samples).
         """
-        y = _finite(y_k, "y_k")
+        y = check_scalar(y_k, "y_k")
         m = self.structure.n_inputs
         if m == 1 and np.ndim(u_k) == 0:
-            u = np.array([_finite(u_k, "u_k")])
+            u = np.array([check_scalar(u_k, "u_k")])
         else:
             u = as_signal(u_k, "u_k")
             if u.shape[0] != m:
@@ -638,12 +638,3 @@ class OnlineNARX:
                 f"p0={self.p0:g}, trace_max={self.trace_max:g}, dead_zone={self.dead_zone:g}, "
                 f"reset_error={self.reset_error:g})")
 
-
-def _finite(v: Any, name: str) -> float:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise InputError(name, f"must be a number, got {type(v).__name__}") from None
-    if not math.isfinite(f):
-        raise InputError(name, f"must be finite, got {f}")
-    return f
