@@ -52,3 +52,41 @@ def test_sysidentpy_model_import_simulates_identically():
     ours = from_sysidentpy_model(fr)
     y_sip = fr.predict(X=x[:, None], y=y[:2, None]).ravel()
     np.testing.assert_allclose(ours.free_run(x, y), y_sip, atol=1e-10)
+
+
+# ------------------------------------------------ from_sysidentpy validates its arguments
+
+
+@pytest.mark.parametrize(("theta", "fragment"), [
+    (np.array([0.5 + 1j, 0.2]), "real"),
+    ([0.5 + 1j, 0.2], "real"),
+    (np.array([0.5 + 0j, 0.2]), "real"),  # complex dtype, even with a zero imaginary part
+    (["a", "b"], "numeric"),
+    ([np.nan, 0.2], "finite"),
+])
+def test_from_sysidentpy_rejects_bad_coefficients(theta, fragment):
+    with pytest.raises(InputError, match=fragment) as info:
+        from_sysidentpy([[1001], [2001]], theta)
+    assert info.value.argument == "coefficients"
+
+
+@pytest.mark.parametrize(("codes", "fragment"), [
+    (np.full((2, 1, 1), 1001), "2-D"),
+    ([[1001], [2001.5]], "integer"),
+    ([["y"], ["x"]], "integer"),
+    ([[1001], [10**15 + 1]], "code"),
+    ([[1001], [-5]], "code"),
+    ([[1001], [1000]], "code"),  # lag 0
+    (np.zeros((0, 1)), "empty"),
+])
+def test_from_sysidentpy_rejects_bad_codes(codes, fragment):
+    with pytest.raises(InputError, match=fragment) as info:
+        from_sysidentpy(codes, [0.5, 0.2][: max(len(codes), 0)] or [0.5])
+    assert info.value.argument == "code_matrix"
+
+
+@pytest.mark.parametrize("mapping", [{0: "sign(dx1)"}, {5: "sign(dx1)"}, {"a": "sign(dx1)"}])
+def test_from_sysidentpy_rejects_input_signals_not_in_the_model(mapping):
+    with pytest.raises(InputError) as info:
+        from_sysidentpy([[1001], [2001], [3001]], [0.5, 0.2, 0.1], input_signals=mapping)
+    assert info.value.argument == "input_signals"
