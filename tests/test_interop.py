@@ -62,7 +62,7 @@ def test_sysidentpy_model_import_simulates_identically():
     ([0.5 + 1j, 0.2], "real"),
     (np.array([0.5 + 0j, 0.2]), "real"),  # complex dtype, even with a zero imaginary part
     (["a", "b"], "numeric"),
-    ([np.nan, 0.2], "finite"),
+    ([np.nan, 0.2], "NaN"),
 ])
 def test_from_sysidentpy_rejects_bad_coefficients(theta, fragment):
     with pytest.raises(InputError, match=fragment) as info:

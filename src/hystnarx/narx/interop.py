@@ -18,7 +18,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._validation import as_signal
 from ..errors import InputError
+from ..limits import MAX_INPUTS
 from .model import PolynomialNARX
 from .terms import OUTPUT, Factor, Kind, Signal, Term, input_signal, parse_cluster
 
@@ -30,6 +32,39 @@ def _signal_of(name: Signal | str) -> Signal:
     if len(cl.powers) != 1 or cl.powers[0][1] != 1:
         raise InputError("input_signals", f"{name!r} is not a single signal")
     return cl.powers[0][0]
+
+
+#: Largest lag a SysIdentPy code can hold (a code is ``1000·var + lag``).
+MAX_CODE_LAG = 999
+
+
+def _code_matrix(code_matrix: ArrayLike) -> np.ndarray:
+    """SysIdentPy's codes as a 2-D int64 array of valid codes, or ``InputError``."""
+    try:
+        raw = np.asarray(code_matrix)
+    except (TypeError, ValueError) as exc:
+        raise InputError("code_matrix", f"must be an integer array ({exc})") from None
+    if raw.ndim < 2:
+        raw = np.atleast_2d(raw)
+    if raw.ndim != 2:
+        raise InputError("code_matrix", f"must be a 2-D code matrix (one row per term), got "
+                                        f"shape {raw.shape}")
+    if raw.size == 0:
+        raise InputError("code_matrix", f"is empty (shape {raw.shape}); a model needs a term")
+    if raw.dtype.kind == "b" or raw.dtype.kind not in "iuf":
+        raise InputError("code_matrix", f"must hold integer codes, got {raw.dtype.name} values")
+    if raw.dtype.kind == "f" and not (np.all(np.isfinite(raw)) and np.all(raw == np.round(raw))):
+        raise InputError("code_matrix", "must hold integer codes, got non-integer values")
+    top = 1000 * (MAX_INPUTS + 1) + MAX_CODE_LAG
+    bad = (raw < 0) | (raw > top) | ((raw > 0) & ((raw < 1000) | (raw % 1000 == 0)))
+    if np.any(bad):
+        c = raw[bad][0]
+        raise InputError(
+            "code_matrix",
+            f"invalid regressor code {int(c) if abs(c) < 1e18 else c:g}: a code is 0 (empty) "
+            f"or 1000·var + lag with 1 ≤ var ≤ {MAX_INPUTS + 1} (1: y, j + 1: input j; "
+            f"hystnarx.limits.MAX_INPUTS) and 1 ≤ lag ≤ {MAX_CODE_LAG}")
+    return raw.astype(np.int64)
 
 
 def from_sysidentpy(
@@ -44,18 +79,36 @@ def from_sysidentpy(
     Parameters
     ----------
     code_matrix : array_like of int, shape (n_terms, degree)
-    coefficients : array_like, shape (n_terms,) or (n_terms, 1)
+        Codes ``0`` (empty slot) or ``1000·var + lag`` (``var`` 1: y, ``j + 1``: input j;
+        ``1 ≤ lag ≤ 999``).
+    coefficients : array_like of float, shape (n_terms,) or (n_terms, 1)
+        Real, finite coefficients (a complex array is refused, never truncated).
     input_signals : mapping, optional
         Reinterpret SysIdentPy input ``j`` (1-based) as another signal, e.g.
         ``{2: "sign(dx1)"}`` when the user fed sign(Δx1) to SysIdentPy as a second input.
+        Every ``j`` must be an input that occurs in ``code_matrix``.
     n_inputs : int, optional
         Number of inputs of the resulting model.
+
+    Raises
+    ------
+    InputError
+        Naming ``code_matrix`` (not a 2-D matrix of valid integer codes),
+        ``coefficients`` (not real, not finite, or not one per term) or ``input_signals``
+        (an input that is not in the model, or not a single signal).
     """
-    codes = np.atleast_2d(np.asarray(code_matrix))
-    theta = np.asarray(coefficients, dtype=np.float64).reshape(-1)
+    codes = _code_matrix(code_matrix)
+    theta = as_signal(coefficients, "coefficients")
     if codes.shape[0] != theta.shape[0]:
         raise InputError("coefficients", f"has {theta.shape[0]} values for {codes.shape[0]} terms")
-    mapping = {int(k): _signal_of(v) for k, v in (input_signals or {}).items()}
+    used = sorted({int(c) // 1000 - 1 for c in codes.reshape(-1) if c >= 2000})
+    mapping = {}
+    for k, v in (input_signals or {}).items():
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or int(k) not in used:
+            raise InputError("input_signals", f"key {k!r} is not a SysIdentPy input of the "
+                                              f"model (its inputs: "
+                                              f"{', '.join(map(str, used)) or 'none'})")
+        mapping[int(k)] = _signal_of(v)
     terms = []
     for row in codes:
         factors = []
@@ -64,8 +117,6 @@ def from_sysidentpy(
             if c == 0:
                 continue
             var, lag = divmod(c, 1000)
-            if var < 1 or lag < 1:
-                raise InputError("code_matrix", f"invalid regressor code {c}")
             sig = OUTPUT if var == 1 else mapping.get(var - 1, input_signal(var - 1))
             factors.append(Factor(sig, lag))
         terms.append(Term.of(factors))
