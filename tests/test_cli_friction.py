@@ -174,7 +174,7 @@ def test_prune_after_refine(noisy, capsys) -> None:
     from hystnarx.narx.refine import prune_free_run, refine_free_run
 
     path, x, y = noisy
-    common = ("identify", path, "--input", "u", "--output", "y", "--degree", "2",
+    common = ("identify", path, "--input", "u", "--output", "y", "--degree", "1",
               "--rows", ":2000", "--validation-rows", "2000:")
     plain = run_json(capsys, *common)
     res = run_json(capsys, *common, "--refine", "--prune", "--prune-tol", "0.1")

@@ -46,3 +46,12 @@ def test_docs_say_nrmse_is_rrse() -> None:
 
     text = (REPO / "docs" / "identification.md").read_text(encoding="utf-8")
     assert "root_relative_squared_error" in text and "RRSE" in text
+
+
+def test_nrmse_is_not_sysidentpy_range_normalised_rmse() -> None:
+    metrics = pytest.importorskip("sysidentpy.metrics")
+    rng = np.random.default_rng(1)
+    y = rng.normal(0, 3, 500)
+    yhat = y + rng.normal(0, 0.5, 500)
+    assert nrmse(y, yhat) != pytest.approx(
+        metrics.normalized_root_mean_squared_error(y, yhat), rel=1e-3)

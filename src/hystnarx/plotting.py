@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -444,32 +444,49 @@ def simulation_figure(
     y_meas: ArrayLike | None = None,
     *,
     time_unit: str = "s",
-    input_name: str = "x1",
+    input_name: str | Sequence[str] = "x1",
     output_name: str | None = None,
 ) -> Figure:
-    """Free-run output against time and against the input (``hystnarx simulate --plot``).
+    """Free-run output against time and against each input (``hystnarx simulate --plot``).
 
     Parameters
     ----------
     t : array_like
         Time axis in ``time_unit`` (s or samples).
-    x : array_like
-        The input named ``input_name``.
+    x : array_like, shape (N,) or (N, m)
+        The input(s); one x–y panel per input.
     y_sim, y_meas : array_like
         Simulated and (optionally) measured output.
+    input_name : str or sequence of str
+        Name of each input (axis labels).
     """
-    fig = Figure(figsize=(9.0, 4.0), layout="constrained")
-    ax1, ax2 = fig.subplots(1, 2, width_ratios=(2, 1))
+    xs = np.asarray(x, dtype=float)
+    xs = xs[:, None] if xs.ndim == 1 else xs
+    names = [input_name] if isinstance(input_name, str) else list(input_name)
+    m = xs.shape[1]
+    if len(names) != m:
+        raise InputError("input_name", f"names {len(names)} input(s) for {m} input column(s)")
+    if m == 1:
+        fig = Figure(figsize=(9.0, 4.0), layout="constrained")
+        ax1, ax2 = fig.subplots(1, 2, width_ratios=(2, 1))
+        loops = [ax2]
+    else:  # y(t) across the top, one loop panel per input below
+        fig = Figure(figsize=(max(9.0, 3.2 * m), 7.0), layout="constrained")
+        grid = fig.add_gridspec(2, m)
+        ax1 = fig.add_subplot(grid[0, :])
+        loops = [fig.add_subplot(grid[1, j]) for j in range(m)]
     if y_meas is not None:
         ax1.plot(t, y_meas, color="black", lw=1.0, label=f"measured ({output_name})")
-        ax2.plot(x, y_meas, color="black", lw=0.8, label="measured")
     ax1.plot(t, y_sim, color="tab:red", lw=1.0, ls="--", label="free run")
-    ax2.plot(x, y_sim, color="tab:red", lw=0.8, ls="--", label="free run")
     ax1.set_xlabel(f"time ({time_unit})")
     ax1.set_ylabel("output y")
-    ax2.set_xlabel(f"input {input_name}")
-    ax2.set_ylabel("output y")
-    for ax in (ax1, ax2):
+    for j, ax in enumerate(loops):
+        if y_meas is not None:
+            ax.plot(xs[:, j], y_meas, color="black", lw=0.8, label="measured")
+        ax.plot(xs[:, j], y_sim, color="tab:red", lw=0.8, ls="--", label="free run")
+        ax.set_xlabel(f"input {names[j]}")
+        ax.set_ylabel("output y")
+    for ax in (ax1, *loops):
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
     return fig

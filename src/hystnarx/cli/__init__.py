@@ -73,9 +73,10 @@ for _group in COMMAND_GROUPS:
 
 
 # Option values argparse must not take for options: negative numbers in any float spelling
-# (-1e3, -.5, -inf, -nan) and comma lists of them (--order -1,0).
+# (-1e3, -.5, -inf, -nan), comma lists of them (--order -1,0) and row ranges (--rows -100:).
 _NUMBER = r"(?:(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?|inf(?:inity)?|nan)"
-_NEGATIVE_VALUE = re.compile(rf"^-{_NUMBER}(?:\s*,\s*[+-]?{_NUMBER})*$", re.IGNORECASE)
+_NEGATIVE_VALUE = re.compile(rf"^(?:-{_NUMBER}(?:\s*,\s*[+-]?{_NUMBER})*|-\d+:[+-]?\d*)$",
+                             re.IGNORECASE)
 
 
 def _accept_negative_values(parser: argparse.ArgumentParser) -> None:

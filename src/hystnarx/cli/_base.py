@@ -224,6 +224,105 @@ def _load(path: str, keys: Sequence[str], args: argparse.Namespace) -> Any:
     return record
 
 
+def _load_columns(
+    path: str,
+    args: argparse.Namespace,
+    *,
+    inputs: Sequence[str],
+    output: str | None,
+    input_option: str = "--input",
+    input_role: str = "an input",
+    output_option: str = "--output",
+    output_role: str = "output",
+) -> Any:
+    """The columns ``inputs`` then ``output`` of a data file (checked as :func:`_load`).
+
+    A column named twice gets a message in the command's words: the output column also
+    listed among the inputs, or an input listed twice (with names or 0-based indices that
+    resolve to the same column).
+    """
+    keys = [*inputs, *([] if output is None else [output])]
+    try:
+        return _load(path, keys, args)
+    except InputError as exc:
+        if exc.argument != "columns" or "twice" not in exc.problem:
+            raise
+    from ..data import load_record  # a column is named twice: which, and where?
+
+    names = [load_record(path, fs=args.fs, time_column=args.time_column,
+                         columns=[k]).names[0] for k in keys]
+    listed = f"({input_option} {','.join(inputs)})"
+    if output is not None and names[-1] in names[:-1]:
+        raise InputError(output_option, f"the {output_role} column {names[-1]!r} is also "
+                                        f"listed as {input_role} {listed}")
+    twice = next(n for i, n in enumerate(names) if n in names[:i])
+    raise InputError(input_option, f"lists column {twice!r} twice {listed}")
+
+
+_ROWS = re.compile(r"\s*([+-]?\d{1,18})?\s*:\s*([+-]?\d{1,18})?\s*")
+
+
+def _parse_rows(text: str | None, option: str) -> tuple[int | None, int | None] | None:
+    """``START:STOP`` as Python slice bounds (either may be empty; negative: from the end)."""
+    if text is None:
+        return None
+    m = _ROWS.fullmatch(text)
+    if m is None:
+        raise InputError(option, f"must be START:STOP (0-based rows, STOP excluded; either "
+                                 f"may be left out, negative counts from the end), got "
+                                 f"{text!r}")
+    start, stop = (None if g is None else int(g) for g in m.groups())
+    return start, stop
+
+
+def _select_rows(record: Any, bounds: tuple[int | None, int | None] | None, option: str,
+                 *, min_rows: int = 2) -> tuple[Any, list[int]]:
+    """The rows ``START:STOP`` of a record and their resolved ``[start, stop)``."""
+    n = record.n_samples
+    if bounds is None:
+        return record, [0, n]
+    lo, hi, _ = slice(*bounds).indices(n)
+    spec = ":".join("" if b is None else str(b) for b in bounds)
+    if hi <= lo:
+        raise InputError(option, f"{spec} selects no rows of {record.source} ({n} rows)")
+    if hi - lo < min_rows:
+        raise InputError(option, f"{spec} selects {hi - lo} row(s) of {record.source}; at "
+                                 f"least {min_rows} are needed")
+    from ..data import Record
+
+    def cut(a: Any) -> Any:
+        return None if a is None else a[lo:hi]
+
+    sub = Record({k: c[lo:hi] for k, c in record.columns.items()}, fs=record.fs,
+                 time=cut(record.time), source=record.source,
+                 line_numbers=cut(record.line_numbers))
+    return sub, [lo, hi]
+
+
+def _add_rows(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--rows", metavar="START:STOP",
+                   help=f"use only rows START..STOP-1 of the data {what} (0-based; either "
+                        "end may be left out; negative counts from the end: --rows=-1000:)")
+
+
+def _model_fs(model: Any, record: Any, ui: _UI) -> float | None:
+    """The sample rate of a run: the data's (``--fs``, time column, file), else the model's.
+
+    A rate that differs from the one the model was identified at is used, with a warning
+    (the model's dynamics are per sample, so only the time axis changes).
+    """
+    recorded = model.metadata.get("fs")
+    if isinstance(recorded, bool) or not isinstance(recorded, (int, float)) or not (
+            math.isfinite(recorded) and recorded > 0):
+        recorded = None
+    if record.fs is None:
+        return None if recorded is None else float(recorded)
+    if recorded is not None and not math.isclose(record.fs, recorded, rel_tol=1e-9):
+        ui.warn(f"the data's sample rate is {record.fs:g} Hz but the model was identified "
+                f"at {recorded:g} Hz; using {record.fs:g} Hz")
+    return record.fs
+
+
 def _stack(record: Any, names: Sequence[str]) -> Any:
     import numpy as np
 

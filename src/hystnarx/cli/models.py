@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
 from .. import __version__
@@ -11,15 +12,19 @@ from ._base import (
     _UI,
     PROG,
     CLIError,
+    _add_rows,
     _add_sampling,
     _check_out,
     _check_plot,
     _command,
     _fmt,
-    _load,
+    _load_columns,
     _load_model,
+    _model_fs,
     _model_inputs,
+    _parse_rows,
     _save_figure,
+    _select_rows,
     _split_list,
     _stack,
 )
@@ -57,6 +62,21 @@ def _configure_identify(p: argparse.ArgumentParser) -> None:
                    help="extended least squares with e[k-1..k-N] noise terms (0: off)")
     p.add_argument("--validate", metavar="DATA2",
                    help="validation file with the same columns: free-run nRMSE (eq. 8)")
+    _add_rows(p, "file used for identification")
+    p.add_argument("--validation-rows", metavar="START:STOP",
+                   help="rows held out for validation (free-run nRMSE, eq. 8): of DATA2 with "
+                        "--validate, else of the data file (e.g. --rows :7000 "
+                        "--validation-rows 7000:)")
+    p.add_argument("--refine", action="store_true",
+                   help="re-fit the coefficients on the free-run error of the training rows "
+                        "(refine_free_run)")
+    p.add_argument("--prune", action="store_true",
+                   help="then drop terms by free-run error (prune_free_run; unlike --no-prune, "
+                        "which is about FROLS's one-step elimination)")
+    p.add_argument("--prune-tol", type=float, metavar="FRAC",
+                   help="--prune: allowed relative rise of the free-run RMS error (0.05)")
+    p.add_argument("--prune-max-terms", type=int, metavar="N",
+                   help="--prune: eliminate at least down to N terms")
     p.add_argument("--search", action="store_true",
                    help="automatic structure search (degrees 1..--degree, lags 1..2, sign "
                         "sets dx, dy, dx+dy, x, none; free-run scoring on the last 30 %%)")
@@ -115,10 +135,15 @@ def _run_identify(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     from ..narx.identification import NARXIdentifier
 
     out = _check_out(args.out, "-o")
+    rows = _parse_rows(args.rows, "--rows")
+    vrows = _parse_rows(args.validation_rows, "--validation-rows")
+    _check_free_run_options(args)
     inputs = _split_list(args.input, "--input")
-    record = _load(args.data, [*inputs, args.output], args)
-    in_names, out_name = record.names[:-1], record.names[-1]
+    full = _load_columns(args.data, args, inputs=inputs, output=args.output)
+    in_names, out_name = full.names[:-1], full.names[-1]
+    record, rows_used = _select_rows(full, rows, "--rows")
     x, y = _stack(record, in_names), record.columns[out_name]
+    validation = _validation_data(args, full, vrows, rows_used, in_names, out_name, ui)
     options: dict[str, Any] = {
         "degree": args.degree, "y_lags": args.y_lags, "x_lags": args.x_lags,
         "sign_signals": _split_list(args.signs, "--signs"), "constant": not args.no_constant,
@@ -142,25 +167,24 @@ def _run_identify(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         ui.status(f"identifying from {record.n_samples} samples of {record.source} "
                   f"({n_cand} candidate terms, selection {options['selection']})")
         model = est.fit(x, y).model_
+    ui.status("scoring the model in free run")
+    stages = [_stage("identified", model, x, y, validation, ui)]
+    model = _refine_and_prune(model, x, y, args, validation, stages, ui)
     model.metadata.update({
         "inputs": list(in_names), "output": out_name, "fs": record.fs,
         "source": record.source,
         "input_range": [[float(np.min(c)), float(np.max(c))] for c in x.T],
         "created_by": f"{PROG} identify ({__version__})",
     })
-    ui.status("scoring the model in free run")
-    train = _score(model, x, y, "training", ui)
-    valid = None
-    valid_source = None
-    if args.validate is not None:
-        vrec = _load(args.validate, [*in_names, out_name], args)
-        valid_source = vrec.source
-        valid = _score(model, _stack(vrec, in_names), vrec.columns[out_name], "validation", ui)
-    own = "validation" if args.validate is not None else "training"
-    if (valid if args.validate is not None else train) is None:
+    if rows is not None:
+        model.metadata["rows"] = rows_used
+    train, valid = stages[-1]["train_nrmse"], stages[-1]["validation_nrmse"]
+    own = "training" if validation is None else "validation"
+    if (valid if validation is not None else train) is None:
         raise CLIError(
             f"the identified model diverges in free run on its {own} data; nothing written "
-            "(try --search, other --signs or fewer lags)")
+            f"({'' if validation is None else validation['label'] + '; '}try --search, "
+            "--refine, other --signs or fewer lags)")
     if out is not None:
         model.save(out)
     if table is not None:
@@ -170,17 +194,108 @@ def _run_identify(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     ui.say()
     ui.say(model.equation())
     ui.say()
-    ui.say(f"free-run nRMSE (eq. 8), training:   {_fmt(train)}")
-    if args.validate is not None:
-        ui.say(f"free-run nRMSE (eq. 8), validation: {_fmt(valid)}  ({valid_source})")
+    where = "" if rows is None else f" (rows {rows_used[0]}:{rows_used[1]})"
+    ui.say(f"free-run nRMSE (eq. 8), training:   {_fmt(train)}{where}")
+    if validation is not None:
+        ui.say(f"free-run nRMSE (eq. 8), validation: {_fmt(valid)}  ({validation['label']})")
+    if len(stages) > 1:
+        ui.say()
+        ui.say(_stage_table(stages, validation))
     if out is not None:
         ui.say(f"model written to {out}")
     return {
         "command": "identify", "model": model.to_dict(), "equation": model.equation(),
-        "n_samples": record.n_samples, "fs": record.fs, "train_nrmse": train,
-        "validation_nrmse": valid, "validation_source": valid_source,
-        "model_file": None if out is None else str(out),
+        "n_samples": record.n_samples, "rows": rows_used, "fs": record.fs,
+        "train_nrmse": train, "validation_nrmse": valid,
+        "validation_source": None if validation is None else validation["source"],
+        "validation_rows": None if validation is None else validation["rows"],
+        "stages": stages, "model_file": None if out is None else str(out),
     }
+
+
+#: Default ``--prune-tol``: the default ``tol`` of :func:`hystnarx.narx.refine.prune_free_run`.
+PRUNE_TOL = 0.05
+
+
+def _check_free_run_options(args: argparse.Namespace) -> None:
+    if not args.prune:
+        for name, value in (("--prune-tol", args.prune_tol),
+                            ("--prune-max-terms", args.prune_max_terms)):
+            if value is not None:
+                raise InputError(name, "is an option of --prune")
+    if args.prune_tol is None:
+        args.prune_tol = PRUNE_TOL
+    if not (math.isfinite(args.prune_tol) and args.prune_tol >= 0):
+        raise InputError("--prune-tol", f"must be a finite number ≥ 0, got {args.prune_tol:g}")
+    if args.prune_max_terms is not None and args.prune_max_terms < 1:
+        raise InputError("--prune-max-terms", f"must be ≥ 1, got {args.prune_max_terms}")
+
+
+def _validation_data(args: argparse.Namespace, full: Any, vrows: Any, rows_used: list[int],
+                     in_names: list[str], out_name: str, ui: _UI) -> dict[str, Any] | None:
+    """The validation signals: ``--validate`` (its ``--validation-rows``) or held-out rows."""
+    if args.validate is not None:
+        vrec = _load_columns(args.validate, args, inputs=in_names, output=out_name)
+        vrec, used = _select_rows(vrec, vrows, "--validation-rows")
+        label = vrec.source if vrows is None else f"{vrec.source}, rows {used[0]}:{used[1]}"
+    elif vrows is not None:
+        vrec, used = _select_rows(full, vrows, "--validation-rows")
+        label = f"rows {used[0]}:{used[1]}"
+        if used[0] < rows_used[1] and rows_used[0] < used[1]:
+            ui.warn(f"the validation rows {used[0]}:{used[1]} overlap the training rows "
+                    f"{rows_used[0]}:{rows_used[1]}")
+    else:
+        return None
+    return {"x": _stack(vrec, in_names), "y": vrec.columns[out_name], "source": vrec.source,
+            "rows": used, "label": label}
+
+
+def _stage(name: str, model: Any, x: Any, y: Any, validation: dict[str, Any] | None,
+           ui: _UI) -> dict[str, Any]:
+    """Free-run nRMSE of one model on the training and the validation data."""
+    return {
+        "stage": name, "n_terms": model.n_terms,
+        "train_nrmse": _score(model, x, y, "training", ui),
+        "validation_nrmse": None if validation is None else _score(
+            model, validation["x"], validation["y"], "validation", ui),
+    }
+
+
+def _refine_and_prune(model: Any, x: Any, y: Any, args: argparse.Namespace,
+                      validation: dict[str, Any] | None, stages: list[dict[str, Any]],
+                      ui: _UI) -> Any:
+    """``--refine`` / ``--prune``: free-run refinement and elimination on the training rows."""
+    from ..narx.refine import prune_free_run, refine_free_run
+
+    if args.refine:
+        ui.status("refining the coefficients on the free-run error (refine_free_run)")
+        model, _ = refine_free_run(model, x, y)
+        stages.append(_stage("refined", model, x, y, validation, ui))
+    if args.prune:
+        ui.status("eliminating terms by free-run error (prune_free_run)")
+        try:
+            model, _ = prune_free_run(model, x, y, tol=args.prune_tol,
+                                      max_terms=args.prune_max_terms)
+        except InputError as exc:
+            if exc.argument != "model":
+                raise
+            raise CLIError("--prune: the model diverges in free run on the training rows; "
+                           "add --refine") from None
+        stages.append(_stage("pruned", model, x, y, validation, ui))
+    return model
+
+
+def _stage_table(stages: list[dict[str, Any]], validation: dict[str, Any] | None) -> str:
+    head = f"{'free-run nRMSE (eq. 8)':<24}{'terms':>6}{'training':>12}"
+    if validation is not None:
+        head += f"{'validation':>12}"
+    lines = [head, "-" * len(head)]
+    for s in stages:
+        line = f"{s['stage']:<24}{s['n_terms']:>6}{_fmt(s['train_nrmse']):>12}"
+        if validation is not None:
+            line += f"{_fmt(s['validation_nrmse']):>12}"
+        lines.append(line)
+    return "\n".join(lines)
 
 
 # ------------------------------------------------------------------------------ simulate
@@ -196,6 +311,7 @@ def _configure_simulate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--y0", type=float,
                    help="initial output value when no --output is given (default 0)")
     _add_sampling(p)
+    _add_rows(p, "file")
     p.add_argument("-o", "--out", metavar="SIM.csv", help="write input(s) and y_sim as CSV")
     p.add_argument("--plot", metavar="FIG.png", help="plot the simulated (and measured) output")
 
@@ -214,10 +330,12 @@ def _run_simulate(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
 
     out = _check_out(args.out, "-o")
     plot = _check_plot(args.plot)
+    rows = _parse_rows(args.rows, "--rows")
     model = _load_model(args.model)
     inputs = _model_inputs(model, args.input)
-    keys = inputs + ([args.output] if args.output is not None else [])
-    record = _load(args.data, keys, args)
+    record = _load_columns(args.data, args, inputs=inputs, output=args.output)
+    record, rows_used = _select_rows(record, rows, "--rows", min_rows=model.start + 1)
+    fs = _model_fs(model, record, ui)
     in_names = record.names[: len(inputs)]
     out_name = record.names[-1] if args.output is not None else None
     x = _stack(record, in_names)
@@ -229,7 +347,7 @@ def _run_simulate(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     ui.status(f"simulating {record.n_samples} samples in free run")
     y_sim = model.free_run(x, y_init)
     result: dict[str, Any] = {"command": "simulate", "n_samples": record.n_samples,
-                              "fs": record.fs, "nrmse": None, "rmse": None}
+                              "rows": rows_used, "fs": fs, "nrmse": None, "rmse": None}
     if y_meas is not None:
         result["nrmse"] = nrmse(y_meas, y_sim, skip=model.start)
         result["rmse"] = rmse(y_meas, y_sim, skip=model.start)
@@ -243,9 +361,9 @@ def _run_simulate(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         if y_meas is not None and out_name != "y_sim":
             cols[out_name] = y_meas
         cols["y_sim"] = y_sim
-        save_columns(out, cols, fs=record.fs)
+        save_columns(out, cols, fs=fs)
     if plot is not None:
-        _save_figure(_simulation_figure(record, in_names, y_meas, y_sim, out_name), plot)
+        _save_figure(_simulation_figure(record, fs, in_names, y_meas, y_sim, out_name), plot)
     ui.say(f"simulated {record.n_samples} samples of {record.source} in free run")
     ui.say(f"y_sim: min {np.min(y_sim):.6g}, max {np.max(y_sim):.6g}")
     if y_meas is not None:
@@ -260,8 +378,9 @@ def _run_simulate(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     return result
 
 
-def _simulation_figure(record: Any, in_names: list[str], y_meas: Any, y_sim: Any,
-                       out_name: str | None) -> Any:
+def _simulation_figure(record: Any, fs: float | None, in_names: list[str], y_meas: Any,
+                       y_sim: Any, out_name: str | None) -> Any:
+    """y(t) and the x–y loop against every input (one panel per input)."""
     import numpy as np
 
     from ..plotting import simulation_figure
@@ -269,9 +388,11 @@ def _simulation_figure(record: Any, in_names: list[str], y_meas: Any, y_sim: Any
     n = record.n_samples
     if record.time is not None:
         t, unit = record.time, "s"
-    elif record.fs:
-        t, unit = np.arange(n) / record.fs, "s"
+    elif fs:
+        t, unit = np.arange(n) / fs, "s"
     else:
         t, unit = np.arange(n), "samples"
-    return simulation_figure(t, record.columns[in_names[0]], y_sim, y_meas, time_unit=unit,
-                             input_name=in_names[0], output_name=out_name)
+    return simulation_figure(t, _stack(record, in_names), y_sim, y_meas, time_unit=unit,
+                             input_name=[f"x{i} ({name})" for i, name in
+                                         enumerate(in_names, 1)],
+                             output_name=out_name)

@@ -29,10 +29,31 @@ def rmse(y: ArrayLike, y_hat: ArrayLike, *, skip: int = 0) -> float:
 
 
 def nrmse(y: ArrayLike, y_hat: ArrayLike, *, skip: int = 0) -> float:
-    """The paper's normalized RMSE (eq. 8): ``‖y − ŷ‖ / ‖y − ȳ‖``.
+    """The paper's normalized RMSE (eq. 8): ``‖y − ŷ‖ / ‖y − ȳ‖`` (dimensionless).
 
-    1 means "no better than the mean of the data"; 0 is a perfect fit. This equals
-    SysIdentPy's ``rrse``.
+    ``sqrt(Σ_k (y_k − ŷ_k)² / Σ_k (y_k − ȳ)²)`` over the samples from ``skip`` on, with ȳ
+    their mean. 1 means "no better than the mean of the data"; 0 is a perfect fit.
+
+    This is the root relative squared error (RRSE) of SysIdentPy,
+    ``sysidentpy.metrics.root_relative_squared_error`` — the number SysIdentPy's examples
+    report for free-run validation — and not SysIdentPy's
+    ``normalized_root_mean_squared_error``, which divides the RMSE by the range
+    ``max(y) − min(y)`` instead (``tests/test_metrics.py`` checks both on random data).
+
+    Parameters
+    ----------
+    y : array_like, shape (N,)
+        Measured output (any unit).
+    y_hat : array_like, shape (N,)
+        Model output, e.g. a free-run simulation, in the unit of ``y``.
+    skip : int
+        Leading samples left out (initial conditions copied from the data).
+
+    Raises
+    ------
+    InputError
+        ``y`` constant over the scored samples (the denominator is 0), NaN or infinite
+        samples, different lengths, or ``skip`` outside ``[0, N − 1]``.
     """
     a, b = _pair(y, y_hat, skip)
     den = np.linalg.norm(a - a.mean())
