@@ -305,3 +305,29 @@ def test_parser_still_takes_negative_numbers() -> None:
     args = parser.parse_args(["identify", "d.csv", "--input", "u", "--output", "y",
                               "--rows", "-100:", "--validation-rows", "-100:-5"])
     assert args.rows == "-100:" and args.validation_rows == "-100:-5"
+
+
+def test_compensate_reference_also_an_other_input(tmp_path: Path, capsys) -> None:
+    d = two_input_files(tmp_path)
+    line = run_fails(capsys, "compensate", d / "two.json", d / "two.csv", "--column", "v",
+                     "--others", "v", "--input", "1", "-o", tmp_path / "u.csv")
+    assert "the reference column 'v' is also listed as another input" in line
+
+
+def test_tf_identify_output_also_the_input(tmp_path: Path, capsys) -> None:
+    d = two_input_files(tmp_path)
+    line = run_fails(capsys, "tf-identify", d / "two.csv", "--input", "f", "--output", "2")
+    assert "the output column 'f' is also listed as an input" in line
+
+
+def test_compensate_uses_the_model_sample_rate(tmp_path: Path, capsys) -> None:
+    from hystnarx.data import load_record
+
+    model = paper_model()
+    model.metadata.update(inputs=["u"], fs=500.0)
+    model.save(tmp_path / "m.json")
+    t = np.arange(400) / 500.0
+    save_columns(tmp_path / "ref.csv", {"r": 1.0 + 0.8 * np.sin(2 * np.pi * 2.0 * t)})
+    res = run_json(capsys, "compensate", tmp_path / "m.json", tmp_path / "ref.csv",
+                   "--column", "r", "-o", tmp_path / "u.csv")
+    assert res["fs"] == 500.0 and load_record(tmp_path / "u.csv").fs == 500.0

@@ -90,6 +90,9 @@ def _run_analyze(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     direction = _direction(args.output_direction)
     at = args.at or [0.5 * (lo + hi)]
     ui.say(f"{model!r} from {args.model}")
+    drawn = _input_label(model, args.input)
+    if model.n_inputs > 1:
+        ui.say(f"analysed input: {drawn}; the other inputs are held at 0")
     ui.say()
     ui.say("Cluster coefficients (Def. 5)")
     ui.say(analysis.cluster_table(model))
@@ -140,8 +143,10 @@ def _run_analyze(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         ax = verdict.structure.plot(loops=[(verdict.x_sim, verdict.y_sim)],
                                     loop_labels=["slow loading–unloading (free run)"],
                                     units="model units")
+        held = "; other inputs held at 0" if model.n_inputs > 1 else ""
+        ax.set_xlabel(f"input {drawn} (model units{held})")
         _save_figure(ax.figure, plot)
-        ui.say(f"figure written to {plot}")
+        ui.say(f"figure written to {plot} (H and the slow loop against input {drawn}{held})")
     return {
         "command": "analyze", "x_range": [lo, hi], "input": args.input,
         "clusters": clusters, "equilibria": eq_rows, "stability_interval": intervals,
@@ -150,6 +155,15 @@ def _run_analyze(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         "invertibility": inv,
         "plot_file": None if plot is None else str(plot),
     }
+
+
+def _input_label(model: Any, input: int) -> str:
+    """``x2 (v)``: the model input and, when the model file records it, its data column."""
+    names = model.metadata.get("inputs")
+    if (isinstance(names, list) and len(names) == model.n_inputs
+            and isinstance(names[input - 1], str) and names[input - 1].strip()):
+        return f"x{input} ({_one_line(names[input - 1])})"
+    return f"x{input}"
 
 
 def _invertibility(model: Any, input: int, lo: float, hi: float, ui: _UI) -> dict[str, Any]:

@@ -16,7 +16,7 @@ from ._base import (
     _check_out,
     _command,
     _fmt,
-    _load,
+    _load_columns,
 )
 
 # ---------------------------------------------------------------- tf-identify and tune
@@ -51,7 +51,7 @@ def _identify_tf(args: argparse.Namespace, ui: _UI, data: str) -> tuple[Any, Any
     if args.input is None or args.output is None:
         raise InputError("--input/--output", "are required to identify a transfer function "
                                              f"from the data file {data}")
-    record = _load(data, [args.input, args.output], args)
+    record = _load_columns(data, args, inputs=[args.input], output=args.output)
     if record.fs is None:
         raise InputError("--fs", f"the sample rate of {record.source} is unknown; give --fs "
                                  "or --time-column")

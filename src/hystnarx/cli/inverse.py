@@ -16,8 +16,9 @@ from ._base import (
     _check_out,
     _command,
     _fmt,
-    _load,
+    _load_columns,
     _load_model,
+    _model_fs,
     _split_list,
     _stack,
 )
@@ -228,8 +229,11 @@ def _run_compensate(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         raise InputError("--others", f"the model has {model.n_inputs} input(s), so name "
                                      f"{model.n_inputs - 1} other input column(s); got "
                                      f"{len(others)}")
-    record = _load(args.reference, [args.column, *others], args)
-    ref_name, other_names = record.names[0], record.names[1:]
+    record = _load_columns(args.reference, args, inputs=others, output=args.column,
+                           input_option="--others", input_role="another input",
+                           output_option="--column", output_role="reference")
+    fs = _model_fs(model, record, ui)
+    ref_name, other_names = record.names[-1], record.names[:-1]
     r = record.columns[ref_name]
     oth = _stack(record, other_names) if other_names else None
     ui.status(f"compensating {record.n_samples} reference samples (sign mode "
@@ -265,14 +269,15 @@ def _run_compensate(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     cols.update({n: record.columns[n] for n in other_names})
     cols[u_name] = u
     cols["flags"] = flags.astype(np.float64)
-    save_columns(out, cols, fs=record.fs)
+    save_columns(out, cols, fs=fs)
     ui.say(f"compensating input {u_name} for {record.n_samples} samples of {record.source}: "
            f"min {np.min(u):.6g}, max {np.max(u):.6g}")
     ui.say("flags: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     ui.say(f"model-predicted tracking (model in place of the plant): nRMSE "
            f"{_fmt(track_nrmse)}, RMSE {_fmt(track_rmse)}")
     ui.say(f"input written to {out}")
-    return {"command": "compensate", "n_samples": record.n_samples, "input": comp.input,
+    return {"command": "compensate", "n_samples": record.n_samples, "fs": fs,
+            "input": comp.input,
             "input_column": u_name, "u_min": float(np.min(u)), "u_max": float(np.max(u)),
             "flags": counts, "model_tracking_nrmse": track_nrmse,
             "model_tracking_rmse": track_rmse, "output_file": str(out)}
