@@ -331,3 +331,23 @@ def test_compensate_uses_the_model_sample_rate(tmp_path: Path, capsys) -> None:
     res = run_json(capsys, "compensate", tmp_path / "m.json", tmp_path / "ref.csv",
                    "--column", "r", "-o", tmp_path / "u.csv")
     assert res["fs"] == 500.0 and load_record(tmp_path / "u.csv").fs == 500.0
+
+
+def test_refine_of_a_hopeless_structure_is_one_line(noisy, tmp_path: Path, capsys) -> None:
+    path, _, _ = noisy
+    out = tmp_path / "m.json"
+    line = run_fails(capsys, "identify", path, "--input", "u", "--output", "y",
+                     "--degree", "2", "--no-prune", "--rows", ":2000", "--refine", "-o", out)
+    assert "--refine" in line and "diverges" in line and "refine_free_run" not in line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(("extra", "option"), [
+    (["--prune-tol", "0.1"], "--prune-tol"), (["--prune", "--prune-tol", "-1"], "--prune-tol"),
+    (["--prune", "--prune-max-terms", "0"], "--prune-max-terms"),
+])
+def test_prune_option_errors(noisy, capsys, extra, option) -> None:
+    path, _, _ = noisy
+    line = run_fails(capsys, "identify", path, "--input", "u", "--output", "y",
+                     "--clusters", CLUSTERS, *extra)
+    assert option in line

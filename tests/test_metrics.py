@@ -31,7 +31,8 @@ def test_nrmse_is_sysidentpy_rrse() -> None:
     for _ in range(20):
         y = rng.normal(0, 3, 500)
         yhat = y + rng.normal(0, 0.5, 500)
-        assert nrmse(y, yhat) == pytest.approx(metrics.root_relative_squared_error(y, yhat), rel=1e-12)
+        rrse = metrics.root_relative_squared_error(y, yhat)
+        assert nrmse(y, yhat) == pytest.approx(rrse, rel=1e-12)
 
 
 def test_nrmse_docstring_names_rrse() -> None:

@@ -265,11 +265,17 @@ def _refine_and_prune(model: Any, x: Any, y: Any, args: argparse.Namespace,
                       validation: dict[str, Any] | None, stages: list[dict[str, Any]],
                       ui: _UI) -> Any:
     """``--refine`` / ``--prune``: free-run refinement and elimination on the training rows."""
+    from ..errors import ConvergenceError
     from ..narx.refine import prune_free_run, refine_free_run
 
     if args.refine:
         ui.status("refining the coefficients on the free-run error (refine_free_run)")
-        model, _ = refine_free_run(model, x, y)
+        try:
+            model, _ = refine_free_run(model, x, y)
+        except ConvergenceError:
+            raise CLIError("--refine: even the refined model diverges in free run on the "
+                           "training data; nothing written (try --search, other --signs or "
+                           "fewer lags)") from None
         stages.append(_stage("refined", model, x, y, validation, ui))
     if args.prune:
         ui.status("eliminating terms by free-run error (prune_free_run)")
@@ -279,8 +285,12 @@ def _refine_and_prune(model: Any, x: Any, y: Any, args: argparse.Namespace,
         except InputError as exc:
             if exc.argument != "model":
                 raise
-            raise CLIError("--prune: the model diverges in free run on the training rows; "
-                           "add --refine") from None
+            raise CLIError("--prune: the model diverges in free run on the training data; "
+                           "add --refine; nothing written") from None
+        except ConvergenceError:
+            raise CLIError("--prune: the model reduced to --prune-max-terms terms diverges in "
+                           "free run on the training data; allow more terms; nothing "
+                           "written") from None
         stages.append(_stage("pruned", model, x, y, validation, ui))
     return model
 
