@@ -113,3 +113,10 @@ def test_ziegler_nichols_on_unstable_plant_warns():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         ziegler_nichols(TransferFunction([1.0], np.poly([-1.0, -1.0, -1.0])))
+
+
+def test_ziegler_nichols_on_rhp_plant_without_phase_crossover_says_why():
+    # 1/(s-1): the phase stays above −180°, so no ultimate gain; the message says the plant
+    # is unstable instead of only "never reaches −180°"
+    with pytest.raises(InputError, match="right-half-plane"):
+        ziegler_nichols(TransferFunction([1.0], [1.0, -1.0]))

@@ -874,7 +874,10 @@ def ultimate_gain(plant: TransferFunction) -> tuple[float, float]:
     p = _as_tf(plant, "plant")
     m = margins(p)
     if not math.isfinite(m.gain_margin):
-        raise InputError("plant", "its phase never reaches −180°; no ultimate gain")
+        n_rhp = int(np.sum(p.poles.real > 0))
+        why = (f"; the plant has {n_rhp} right-half-plane pole(s), and the rule assumes a "
+               "stable plant: use tune_pid") if n_rhp else ""
+        raise InputError("plant", f"its phase never reaches −180°; no ultimate gain{why}")
     return m.gain_margin, 2 * math.pi / m.phase_crossover
 
 
