@@ -32,6 +32,10 @@ LAYER = {
     "control.loopquality": 1, "plants.callable": 2,
     "design": 7, "design.simulate": 6, "design.result": 6,
     "design.procedure": 6, "design.report": 7, "design.stage": 6,
+    "experiments.config": 7, "experiments.acquisition": 7, "experiments.identification": 7,
+    "experiments.bounding": 7, "experiments.compensation": 7, "experiments.table2": 7,
+    "experiments.tracking": 7, "experiments.result": 7, "experiments.metrics": 7,
+    "experiments.figures": 7, "experiments.reporting": 7, "experiments.pipeline": 7,
 }
 
 

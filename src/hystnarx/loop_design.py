@@ -9,7 +9,7 @@ on any plant:
 1. excitation: filtered noise (6 Hz cut-off, RMS 2 in input units, clipped to the actuator
    range), 30 s for identification and 10 s for validation (fresh seeds), measured with
    1 mV of seeded Gaussian noise;
-2. models: the candidates of :func:`hystnarx.experiments.identify_models` (the paper's
+2. models: the candidates of :func:`hystnarx.experiments.identify_candidates` (the paper's
    clusters by least squares and refined; two FROLS selections); the one with the best
    free-run validation nRMSE (eq. 8) among those that can be inverted is kept;
 3. the compensated system (inverse of that model, eq. 16, then the plant) driven by
@@ -30,10 +30,10 @@ import numpy as np
 
 from ._validation import check_scalar, make_rng
 from .control.pid import PIDGains
-from .control.tf import TransferFunction, identify_tf
-from .control.tuning import tune_pid
-from .errors import ConvergenceError, HystnarxError, InputError, NotInvertibleError
-from .experiments import identify_models
+from .control.tf import TransferFunction
+from .design import loop_input
+from .errors import ConvergenceError, InputError, NotInvertibleError
+from .experiments import Acquisition, identify_candidates, identify_compensated_tf
 from .inverse import InverseCompensator
 from .narx.model import PolynomialNARX
 from .plants.base import Plant
@@ -69,15 +69,6 @@ class LoopDesign:
 
 def _record(plant: Plant, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return plant.simulate(u) + 1e-3 * rng.standard_normal(u.shape[0])
-
-
-def _tuned(tf: TransferFunction) -> PIDGains:
-    for controller in ("PIDF", "PID", "PI"):
-        try:
-            return tune_pid(tf, controller=controller, phase_margin=60.0)[0]
-        except (ConvergenceError, InputError):
-            continue
-    raise ConvergenceError("the tuner found no PIDF, PID or PI design")
 
 
 def design_loop_for(
@@ -116,13 +107,13 @@ def design_loop_for(
                            seed=seed * 1000 + offset)
         data[f"u_{name}"] = np.clip(u, u_min, u_max)
         data[f"y_{name}"] = _record(plant, data[f"u_{name}"], rng)
-    models = identify_models(data)
-    finite = {k: v for k, v in models.items() if np.isfinite(v["nrmse"])}
+    ident = identify_candidates(Acquisition(**data))
+    finite = [c for c in ident.candidates if np.isfinite(c.nrmse)]
     if not finite:
         raise ConvergenceError("no candidate model of the plant can be simulated")
     comp = best = model = None
-    for best in sorted(finite, key=lambda k: finite[k]["nrmse"]):  # best invertible one
-        model = finite[best]["model"]
+    for best in sorted(finite, key=lambda c: c.nrmse):  # the best invertible one
+        model = best.model
         try:
             comp = InverseCompensator(model, u_min=u_min, u_max=u_max)
             break
@@ -134,21 +125,9 @@ def design_loop_for(
     r = 3.0 + filtered_noise(round(20.0 * fs), fs=fs, cutoff=40.0, rms=0.5,
                              seed=seed * 1000 + 5)
     y = _record(plant, comp.compensate(r), rng)
-    v = np.concatenate([r[lead:], np.full(lead, r[-1])])  # the PID output the loop feeds
-    last: Exception | None = None
-    for order, method in (((2, 1), "oe"), ((2, 1), "arx"), ((2, 0), "oe"), ((1, 0), "oe")):
-        try:
-            tf = identify_tf(v, y, fs=fs, order=order, time_unit="samples", method=method,
-                             max_nfev=120, delay=float(lead)).tf
-            if not tf.is_stable:
-                raise ConvergenceError("unstable fit")
-            gains = _tuned(tf)
-        except HystnarxError as exc:
-            last = exc
-            continue
-        return LoopDesign(model, best, float(finite[best]["nrmse"]), tf, gains)
-    raise ConvergenceError(f"no transfer function of the compensated system could be tuned "
-                           f"({last})")
+    # the PID output the loop feeds stands for the reference `lead` samples ahead
+    fit = identify_compensated_tf(loop_input(r, lead), y, fs=fs, lead=lead)
+    return LoopDesign(model, best.name, float(best.nrmse), fit.tf, fit.gains)
 
 
 def describe(design: LoopDesign) -> dict[str, Any]:
