@@ -37,15 +37,15 @@ def main() -> None:
         "loading",
         xy=(1.0, h.loading[150, 0]),
         xytext=(0.2, 1.6),
-        arrowprops={"arrowstyle": "->", "color": "tab:red"},
-        color="tab:red",
+        arrowprops={"arrowstyle": "->", "color": "#D55E00"},
+        color="#D55E00",
     )
     ax.annotate(
         "unloading",
         xy=(-1.0, h.unloading[50, 0]),
         xytext=(-0.6, -1.6),
-        arrowprops={"arrowstyle": "->", "color": "tab:green"},
-        color="tab:green",
+        arrowprops={"arrowstyle": "->", "color": "#0072B2"},
+        color="#0072B2",
     )
     buf = io.BytesIO()
     ax.figure.savefig(buf, format="png", dpi=150)

@@ -96,8 +96,16 @@ def test_compensation_beats_no_compensation(quick_run):
 
 
 def test_same_seed_same_metrics(quick_run, tmp_path):
+    """`run` gives the typed ReproduceResult; metrics.json written from it on the same seed
+    is byte-identical to the file `reproduce` wrote."""
+    from hystnarx.experiments import ReproduceResult, metrics_of, run
+    from hystnarx.report import write_metrics_json
+
     out, _ = quick_run
-    reproduce(tmp_path, config=ReproduceConfig.quick(seed=3), progress=False)
+    res = run(ReproduceConfig.quick(seed=3))
+    assert isinstance(res, ReproduceResult)
+    assert [r.label for r in res.table2.rows] == list(PAPER["table2"])
+    write_metrics_json(tmp_path / "metrics.json", metrics_of(res))
     assert (tmp_path / "metrics.json").read_bytes() == (out / "metrics.json").read_bytes()
 
 
@@ -127,3 +135,35 @@ def test_reproduce_states_what_design_loop_met(quick_run):
     assert d["limit_cycle_free_outside_gap"] == all(
         s["limit_cycle_free"] for s in d["steps"] if not s["in_gap"])
     assert "Seed 3: overshoot" in (out / "report.html").read_text(encoding="utf-8")
+
+
+def test_paper_structure_coefficients_beside_eq13(quick_run):
+    """metrics.json, the report and the console summary show eq. 13's coefficients beside
+    the paper structure's fitted to the preset."""
+    from hystnarx.narx.model import paper_model
+
+    out, m = quick_run
+    ps = m["paper_structure"]
+    eq13 = paper_model()
+    assert [r["term"] for r in ps["coefficients"]] == [str(t) for t in eq13.terms]
+    assert [r["paper"] for r in ps["coefficients"]] == [float(c) for c in eq13.coefficients]
+    ls = m["narx_models"]["paper clusters (eq. 13 structure), LS"]
+    assert [r["least_squares"] for r in ps["coefficients"]] == [ls[str(t)] for t in eq13.terms]
+    assert ps["validation_nrmse"]["least_squares"] == m["narx_validation_nrmse"][
+        "paper clusters (eq. 13 structure), LS"]
+    text = summary_table(m)
+    assert "eq. 13" in text and all(str(t) in text for t in eq13.terms)
+    assert "design_loop, seed 3:" in text
+    html = (out / "report.html").read_text(encoding="utf-8")
+    assert "fitted to preset paper-dynamics" in html
+
+
+@pytest.mark.slow
+def test_diode_backlash_preset_fits_the_paper_structure(tmp_path):
+    """On the preset built for eq. 13's structure, reproduce shows it fitting (issue: free-run
+    nRMSE ≤ 0.15) with its coefficients beside eq. 13's."""
+    m = reproduce(tmp_path, config=ReproduceConfig.quick(preset="diode-backlash", seed=0),
+                  progress=False)
+    nr = m["paper_structure"]["validation_nrmse"]
+    assert min(nr["least_squares"], nr["refined"]) <= 0.15
+    assert "The paper's structure on preset diode-backlash" in summary_table(m)

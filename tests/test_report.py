@@ -358,3 +358,34 @@ def test_format_duration():
     assert format_duration(0.034) == "0.03 s"
     assert format_duration(2.14) == "2.1 s"
     assert format_duration(125.4) == "2 min 05 s"
+
+
+def test_bounding_structure_with_several_branches_per_regime():
+    """Regression: H with two stable equilibria at some x̄ (an (M, 2) array, as
+    BoundingStructure holds it) is drawn, one line per branch, one legend entry."""
+    x = np.linspace(-2, 2, 41)
+    two = np.column_stack([np.tanh(x), np.where(np.abs(x) < 0.5, 2 + x, np.nan)])
+    fig = plotting.bounding_structure_overlay(x, two, -two)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels == ["loading (φ = +1)", "unloading (φ = −1)"]
+    assert len(fig.axes[0].get_lines()) == 4
+    with pytest.raises(InputError, match="loading_stable"):
+        plotting.bounding_structure_overlay(x, two, -two, loading_stable=np.ones(41, bool))
+
+
+def test_bounding_structure_is_drawn_once_with_one_palette():
+    """BoundingStructure.plot and the report's figure draw H with the same colours."""
+    from matplotlib.colors import to_hex
+
+    from hystnarx.analysis import bounding_structure
+    from hystnarx.narx.model import paper_model
+
+    bs = bounding_structure(paper_model(), (-2.0, 2.0), n=21)
+    ax = bs.plot()
+    fig = plotting.bounding_structure_overlay(bs.x, bs.loading, bs.unloading)
+
+    def colours(lines, prefix=""):
+        return {ln.get_label()[len(prefix):]: to_hex(ln.get_color()) for ln in lines
+                if not ln.get_label().startswith("_")}
+
+    assert colours(ax.get_lines(), "H: ") == colours(fig.axes[0].get_lines())

@@ -828,7 +828,7 @@ class BoundingStructure:
             Axes to draw on; default a new ``matplotlib.figure.Figure`` (no pyplot state,
             safe without a display). The figure is ``ax.figure``.
         loops : sequence of (x, y), optional
-            Loops to overlay (thin grey-blue lines).
+            Loops to draw underneath H (light colours).
         loop_labels : sequence of str, optional
             Legend labels of the loops.
         units : str
@@ -838,44 +838,22 @@ class BoundingStructure:
         -------
         matplotlib.axes.Axes
         """
-        if ax is None:
-            from matplotlib.figure import Figure
+        from . import plotting  # matplotlib is imported only to draw
 
-            fig = Figure(figsize=(6.4, 4.8), layout="constrained")
-            ax = fig.add_subplot()
-        loops = list(loops or [])
+        if ax is None:
+            ax = plotting.new_figure(figsize=(6.4, 4.8))[1][0, 0]
         labels = list(loop_labels or [])
-        xi = f"x{self.input}"
-        for arr, colour, style, name in (
-            (self.loading, "tab:red", "-", "loading (φ = +1)"),
-            (self.unloading, "tab:green", "-", "unloading (φ = −1)"),
-        ):
-            for c in range(arr.shape[1]):
-                ax.plot(
-                    self.x,
-                    arr[:, c],
-                    color=colour,
-                    ls=style,
-                    lw=4.0,
-                    alpha=0.45,
-                    zorder=2,
-                    label=f"H: {name}" if c == 0 else None,
-                )
-        colours = ("black", "tab:blue", "tab:purple", "tab:olive")
-        for j, (lx, ly) in enumerate(loops):
-            lab = labels[j] if j < len(labels) else f"loop {j + 1}"
-            ax.plot(
-                np.asarray(lx),
-                np.asarray(ly),
-                color=colours[j % len(colours)],
-                lw=1.0,
-                zorder=3,
-                label=lab,
-            )
-        ax.set_xlabel(f"input {xi} ({units})")
+        named: dict[str, tuple[ArrayLike, ArrayLike]] = {}
+        for j, (lx, ly) in enumerate(loops or []):
+            label = labels[j] if j < len(labels) else f"loop {j + 1}"
+            while label in named:  # two loops with one label: keep both
+                label += " "
+            named[label] = (lx, ly)
+        plotting.draw_bounding_structure(ax, self.x, self.loading, self.unloading, named,
+                                         label_prefix="H: ")
+        ax.set_xlabel(f"input x{self.input} ({units})")
         ax.set_ylabel(f"output y ({units})")
         ax.set_title("Bounding structure H (stable equilibria, Def. 6)")
-        ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
         return ax
 

@@ -34,6 +34,7 @@ __all__ = [
     "DPI",
     "FIGSIZE",
     "bounding_structure_overlay",
+    "draw_bounding_structure",
     "loop_figure",
     "new_figure",
     "render_png",
@@ -142,15 +143,16 @@ def _series(series: Mapping[str, ArrayLike], name: str, n: int | None = None) ->
     return out
 
 
-def _pairs(pairs: Mapping[str, tuple[ArrayLike, ArrayLike]], name: str) -> dict:
+def _pairs(pairs: Mapping[str, tuple[ArrayLike, ArrayLike]], name: str,
+           allow_nonfinite: bool = False) -> dict:
     if not isinstance(pairs, Mapping) or not pairs:
         raise InputError(name, "must be a non-empty dict {label: (x, y)}")
     out = {}
     for label, xy in pairs.items():
         if not isinstance(xy, (tuple, list)) or len(xy) != 2:
             raise InputError(f"{name}[{label!r}]", "must be a pair (x, y)")
-        x = as_signal(xy[0], f"{name}[{label!r}] x")
-        y = as_signal(xy[1], f"{name}[{label!r}] y")
+        x = as_signal(xy[0], f"{name}[{label!r}] x", allow_nonfinite=allow_nonfinite)
+        y = as_signal(xy[1], f"{name}[{label!r}] y", allow_nonfinite=allow_nonfinite)
         if x.size != y.size:
             raise InputError(f"{name}[{label!r}]", f"x has {x.size} samples but y has {y.size}")
         out[str(label)] = (x, y)
@@ -303,6 +305,101 @@ def tracking(
     return fig
 
 
+def _branch_array(arr: ArrayLike, name: str, n: int) -> np.ndarray:
+    """Equilibria of one regime as an ``(n, m)`` array (a 1-D array is one column)."""
+    try:
+        a = np.asarray(arr, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(name, "must be an array of numbers") from None
+    if a.ndim == 1:
+        a = a[:, None]
+    if a.ndim != 2 or a.shape[1] < 1:
+        raise InputError(name, f"must have shape (M,) or (M, m), got {a.shape}")
+    if a.shape[0] != n:
+        raise InputError(name, f"has {a.shape[0]} samples but x has {n}")
+    if np.isinf(a).any():
+        raise InputError(name, "contains an infinite value (use NaN for 'no equilibrium')")
+    return a
+
+
+def draw_bounding_structure(
+    ax: Axes,
+    x: ArrayLike,
+    loading: ArrayLike,
+    unloading: ArrayLike,
+    loops: Mapping[str, tuple[ArrayLike, ArrayLike]] | None = None,
+    *,
+    loading_stable: ArrayLike | None = None,
+    unloading_stable: ArrayLike | None = None,
+    label_prefix: str = "",
+) -> Axes:
+    """Draw the bounding structure H (Def. 6) on ``ax``, over loops; return ``ax``.
+
+    The one drawing of H: :func:`bounding_structure_overlay` and
+    :meth:`hystnarx.analysis.BoundingStructure.plot` both call it. Loops are drawn
+    underneath in light colours; the loading (φ = +1) and unloading (φ = −1) equilibrium
+    curves ȳ(x̄) of eq. 14 on top, one line per stable branch (the first labelled
+    ``f"{label_prefix}loading (φ = +1)"``); where a stability mask is given (Lemma 7,
+    eq. 15), locally unstable parts are drawn dotted.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    x : array_like, shape (M,)
+        Grid of steady-state inputs x̄.
+    loading, unloading : array_like, shape (M,) or (M, m)
+        Equilibrium outputs on the grid, one column per branch (as
+        :class:`~hystnarx.analysis.BoundingStructure` holds them). NaN leaves a gap.
+    loops : dict of str to (x, y), optional
+        Loops drawn underneath, e.g. ``{"circuit": (u, y)}``.
+    loading_stable, unloading_stable : array_like of bool, optional
+        Local stability of each equilibrium (the shape of the branch array); unstable
+        points are drawn dotted.
+    label_prefix : str
+        Put before the legend labels of the branches (e.g. ``"H: "``).
+
+    Raises
+    ------
+    InputError
+        Lengths or shapes that do not match, infinite values.
+    """
+    xx = as_signal(x, "x")
+    branches = {}
+    for name, arr, mask in (
+        ("loading", loading, loading_stable),
+        ("unloading", unloading, unloading_stable),
+    ):
+        a = _branch_array(arr, name, xx.size)
+        if mask is None:
+            m = np.ones(a.shape, dtype=bool)
+        else:
+            m = np.asarray(mask)
+            if m.ndim == 1:
+                m = m[:, None]
+            if m.dtype != bool or m.shape != a.shape:
+                raise InputError(f"{name}_stable",
+                                 f"must be a bool array of the shape of {name}, {a.shape}")
+        branches[name] = (a, m)
+    # a loop whose simulation diverged ends in NaN: drawn up to there
+    ps = _pairs(loops, "loops", allow_nonfinite=True) if loops else {}
+    loop_colors = ["0.62", "#9ecae1", "#fdae6b", "#a1d99b"]
+    with _style():
+        for i, (label, (lx, ly)) in enumerate(ps.items()):
+            ax.plot(lx, ly, color=loop_colors[i % len(loop_colors)], linewidth=1.0, label=label)
+        for (name, (a, m)), color, sym in zip(
+            branches.items(), (_COLORS[1], _COLORS[0]), ("φ = +1", "φ = −1")
+        ):
+            for c in range(a.shape[1]):
+                col, ok = a[:, c], m[:, c]
+                ax.plot(xx, np.where(ok, col, np.nan), color=color, linewidth=2.0,
+                        label=f"{label_prefix}{name} ({sym})" if c == 0 else None)
+                if (~ok & np.isfinite(col)).any():
+                    ax.plot(xx, np.where(~ok, col, np.nan), color=color, linewidth=1.6,
+                            linestyle=":",
+                            label=f"{label_prefix}{name}, unstable" if c == 0 else None)
+    return ax
+
+
 def bounding_structure_overlay(
     x: ArrayLike,
     loading: ArrayLike,
@@ -316,63 +413,17 @@ def bounding_structure_overlay(
     title: str | None = None,
     figsize: tuple[float, float] | None = (5.6, 4.2),
 ) -> Figure:
-    """The bounding structure H (Def. 6) over measured or simulated loops.
+    """The bounding structure H (Def. 6) over measured or simulated loops, as a figure.
 
-    Draws the loading (φ = +1) and unloading (φ = −1) equilibrium curves ȳ(x̄) of eq. 14
-    over the loops; where a stability mask is given (Lemma 7, eq. 15), locally unstable
-    parts are drawn dotted.
-
-    Parameters
-    ----------
-    x : array_like, shape (M,)
-        Grid of steady-state inputs x̄.
-    loading, unloading : array_like, shape (M,)
-        Equilibrium outputs on the grid. NaN is allowed and leaves a gap (no equilibrium).
-    loops : dict of str to (x, y), optional
-        Loops drawn underneath in light colours, e.g. ``{"circuit": (u, y)}``.
-    loading_stable, unloading_stable : array_like of bool, shape (M,), optional
-        Local stability of each equilibrium; unstable points are drawn dotted.
+    A new styled figure drawn by :func:`draw_bounding_structure` (see there for ``x``,
+    ``loading``, ``unloading``, ``loops`` and the stability masks), with axis labels,
+    title and legend.
     """
-    xx = as_signal(x, "x")
-    branches = {}
-    for name, arr, mask in (
-        ("loading", loading, loading_stable),
-        ("unloading", unloading, unloading_stable),
-    ):
-        a = as_signal(arr, name, allow_nonfinite=True)
-        if a.size != xx.size:
-            raise InputError(name, f"has {a.size} samples but x has {xx.size}")
-        if np.isinf(a).any():
-            raise InputError(name, "contains an infinite value (use NaN for 'no equilibrium')")
-        if mask is None:
-            m = np.ones(a.size, dtype=bool)
-        else:
-            m = np.asarray(mask)
-            if m.dtype != bool or m.shape != a.shape:
-                raise InputError(f"{name}_stable", f"must be a bool array of shape {a.shape}")
-        branches[name] = (a, m)
-    ps = _pairs(loops, "loops") if loops else {}
     fig, axes = new_figure(figsize=figsize)
     ax = axes[0, 0]
-    loop_colors = ["0.62", "#9ecae1", "#fdae6b", "#a1d99b"]
+    draw_bounding_structure(ax, x, loading, unloading, loops, loading_stable=loading_stable,
+                            unloading_stable=unloading_stable)
     with _style():
-        for i, (label, (lx, ly)) in enumerate(ps.items()):
-            ax.plot(lx, ly, color=loop_colors[i % len(loop_colors)], linewidth=1.0, label=label)
-        for (name, (a, m)), color, sym in zip(
-            branches.items(), (_COLORS[1], _COLORS[0]), ("φ = +1", "φ = −1")
-        ):
-            stable = np.where(m, a, np.nan)
-            unstable = np.where(~m, a, np.nan)
-            ax.plot(xx, stable, color=color, linewidth=2.0, label=f"{name} ({sym})")
-            if (~m & np.isfinite(a)).any():
-                ax.plot(
-                    xx,
-                    unstable,
-                    color=color,
-                    linewidth=1.6,
-                    linestyle=":",
-                    label=f"{name}, unstable",
-                )
         _finish_axes(ax, xlabel=xlabel, ylabel=ylabel, title=title, legend=True)
     return fig
 

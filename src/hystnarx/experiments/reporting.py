@@ -56,6 +56,11 @@ def _identification(rep: Report, res: ReproduceResult, figs: dict[str, Path]) ->
         caption=f"The paper's structure (eq. 13's clusters, unit lags) fitted to preset "
         f"{res.config.preset}: its coefficients beside eq. 13's",
     )
+    rep.paragraph(
+        f"On preset {res.config.preset} the paper's structure reaches a free-run validation "
+        f"nRMSE of {fit.best_nrmse:.3g} (eq. 13 on the paper's circuit: "
+        f"{PAPER_VALIDATION_NRMSE}); docs/circuit.md explains on which kind of hysteresis "
+        "that structure works.")
     rep.equation(ident.selected.model.equation())
     for key in ("fig6a_validation", "fig6b_loops"):
         rep.figure(figs[key], caption=CAPTIONS[key])
