@@ -60,3 +60,33 @@ def test_compensated_tf_carries_the_loop_delay():
     assert fit.tf.delay == pytest.approx(lead, abs=1e-9)
     assert fit.tf.dc_gain == pytest.approx(1.0, rel=0.05)
     assert fit.gains.kp > 0 and fit.tuning.closed_loop_stable
+
+
+def _loop(reference, y, fs):
+    from hystnarx.closedloop import LoopResult
+
+    n = len(y)
+    return LoopResult(np.arange(n) / fs, np.asarray(reference, float), np.asarray(y, float),
+                      np.asarray(y, float), np.asarray(y, float) * 0.5, np.zeros(n), True)
+
+
+def test_table2_metrics_of_known_steps():
+    """Two steps of a first-order response (not the circuit) with known rise and SSE; a
+    level the output never reaches counts as the whole hold."""
+    from hystnarx.experiments.table2 import step_metrics
+
+    fs, hold = 100.0, 200
+    k = np.arange(hold)
+    first = 2.0 * (1 - 0.9 ** (k + 1))                 # 0 → 2 V, 10–90 % in ln(9)/ln(1/0.9)
+    second = first[-1] + (1.0 - first[-1]) * (1 - 0.8 ** (k + 1))
+    y = np.concatenate([first, second])
+    r = np.concatenate([np.full(hold, 2.0), np.full(hold, 1.0)])
+    m = step_metrics(_loop(r, y, fs), [0, hold], hold, fs)
+    assert m.rise_2v == pytest.approx(np.log(9) / np.log(1 / 0.9) / fs, abs=1.5 / fs)
+    assert m.sse_2v == pytest.approx(100 * abs(2.0 - first[-1]) / 2.0, rel=1e-9)
+    assert m.overshoot_max == 0.0 and m.effort_mean > 0.0
+    # the output stays where it is: no rise, the hold's length in s
+    flat = step_metrics(_loop(r, np.concatenate([first, np.full(hold, first[-1])]), fs),
+                        [0, hold], hold, fs)
+    assert flat.rise_mean == pytest.approx((m.rise_2v + hold / fs) / 2)
+    assert flat.settling_mean == pytest.approx((m.settling_2v + hold / fs) / 2)

@@ -98,9 +98,9 @@ def step_metrics(res: LoopResult, starts: list[int], hold: int, fs: float) -> St
         level, before = float(res.reference[s]), float(res.reference[max(s - 1, 0)])
         if level != before:
             quality.append(step_quality(res.y[s:s + hold], res.u[s:s + hold], level=level,
-                                        fs=1.0 / (res.t[1] - res.t[0]), y_initial=before))
+                                        fs=fs, y_initial=before))
     # an unreached level counts as the whole hold time (and is visible in the figures)
-    cap = hold / res.t.shape[0] * res.t[-1]
+    cap = hold / fs
     rise = [cap if not np.isfinite(v) else v for v in rise]
     settle = [cap if not np.isfinite(v) else v for v in settle]
     return StepMetrics(
