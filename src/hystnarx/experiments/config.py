@@ -8,13 +8,14 @@ from typing import Any
 
 from .._validation import check_choice, check_scalar
 from ..errors import InputError
+from ..paper_structure import PAPER_VALIDATION_NRMSE
 from ..plants.circuit import PRESETS
 
 __all__ = ["PAPER", "PREROLL_S", "STEP_LEVELS", "ReproduceConfig"]
 
 #: The paper's numbers (Pereira et al. 2019: eq. 13, eq. 15, eq. 17, Table 2, Fig. 10).
 PAPER = {
-    "narx_validation_nrmse": 0.1263,
+    "narx_validation_nrmse": PAPER_VALIDATION_NRMSE,
     "tf_validation_nrmse": 0.0390,
     "tf": {"num": [0.01592, 0.05524], "den": [1.0, 0.142, 0.05544], "time_unit": "samples"},
     "stability_interval": {"loading": [-1.8687, 4.1498], "unloading": [-6.3402, 2.8551]},
