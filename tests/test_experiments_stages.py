@@ -90,3 +90,31 @@ def test_table2_metrics_of_known_steps():
                         [0, hold], hold, fs)
     assert flat.rise_mean == pytest.approx((m.rise_2v + hold / fs) / 2)
     assert flat.settling_mean == pytest.approx((m.settling_2v + hold / fs) / 2)
+
+
+def test_design_stage_records_a_failed_design_loop(monkeypatch, tmp_path):
+    """Regression (`reproduce --preset diode-backlash`, seed 0): when design_loop raises, the
+    stage records the error and states that nothing was met; the report is still written."""
+    import json
+    from types import SimpleNamespace
+
+    from hystnarx.design import stage
+    from hystnarx.errors import HystnarxError
+    from hystnarx.experiments.reporting import _design
+    from hystnarx.report import Report
+
+    def failing(*args, **kwargs):
+        raise HystnarxError("no stable transfer function with a positive gain fits the data")
+
+    monkeypatch.setattr(stage, "design_loop", failing)
+    st = stage.design_stage(None, u_min=-1.0, u_max=1.0, fs=100.0, seed=0,
+                            output_gap=(-0.5, 0.5))
+    assert st.design is None and "positive gain" in st.error
+    assert not st.overshoot_met and not st.limit_cycle_free_outside_gap
+    m = json.loads(json.dumps(st.metrics()))
+    assert m["overshoot_met"] is False and m["steps"] == [] and "failed" in m["statement"]
+    rep = Report("t")
+    _design(rep, SimpleNamespace(design=st, config=ReproduceConfig(seed=0)), {})
+    rep.write(tmp_path / "report.html")
+    html = (tmp_path / "report.html").read_text(encoding="utf-8")
+    assert "Seed 0: design_loop failed (no stable transfer function" in html

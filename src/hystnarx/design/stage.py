@@ -5,7 +5,9 @@ of its S-shaped DC curve, ``output_gap``): a loop holding such a level must swit
 circuit between its branches, a limit cycle by construction. :class:`DesignStage` states,
 per verification step, whether the goals hold: overshoot ≤ 5 % at every step and no limit
 cycle (ripple after settling ≤ 1 % of the step) at the steps whose level lies outside the
-band.
+band. When :func:`design_loop` itself fails (a :class:`~hystnarx.errors.HystnarxError`,
+e.g. no transfer function of the compensated system fits), the stage records the error and
+states that nothing was met, so that the rest of the report is still written.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from ..errors import HystnarxError
 from ..plants.base import Plant
 from .procedure import RIPPLE_LIMIT_PCT, design_loop
 from .result import LoopDesign
@@ -42,22 +45,29 @@ class StepVerdict:
 
 @dataclass(frozen=True)
 class DesignStage:
-    """``design_loop`` on the circuit with the verdict per step (module docstring)."""
+    """``design_loop`` on the circuit with the verdict per step (module docstring).
 
-    design: LoopDesign
+    ``design`` is ``None`` and ``error`` says why when ``design_loop`` failed.
+    """
+
+    design: LoopDesign | None
     output_gap: tuple[float, float] | None
     steps: tuple[StepVerdict, ...]
+    error: str | None = None
 
     @property
     def overshoot_met(self) -> bool:
-        return all(s.overshoot_met for s in self.steps)
+        return bool(self.steps) and all(s.overshoot_met for s in self.steps)
 
     @property
     def limit_cycle_free_outside_gap(self) -> bool:
-        return all(s.limit_cycle_free for s in self.steps if not s.in_gap)
+        return bool(self.steps) and all(s.limit_cycle_free for s in self.steps if not s.in_gap)
 
     def statement(self) -> str:
         """What was met, in one sentence."""
+        if self.design is None:
+            return (f"design_loop failed ({self.error}): overshoot ≤ {MAX_OVERSHOOT_PCT:g} % "
+                    "and no limit cycle outside the band MISSED (nothing to verify)")
         outside = [s for s in self.steps if not s.in_gap]
         return (f"overshoot ≤ {MAX_OVERSHOOT_PCT:g} % {'met' if self.overshoot_met else 'MISSED'}"
                 f" (worst {max(s.overshoot_pct for s in self.steps):.3g} %); no limit cycle "
@@ -66,6 +76,11 @@ class DesignStage:
                 f"band settle)")
 
     def metrics(self) -> dict[str, Any]:
+        """The JSON-ready verdicts (``metrics.json["design"]``)."""
+        if self.design is None:
+            return {"error": self.error, "overshoot_met": False,
+                    "limit_cycle_free_outside_gap": False, "steps": [],
+                    "statement": self.statement()}
         return {
             "summary": self.design.summary(),
             "overshoot_met": self.overshoot_met,
@@ -87,8 +102,12 @@ def design_stage(plant: Plant, *, u_min: float, u_max: float, fs: float, seed: i
                  output_gap: tuple[float, float] | None,
                  identification_s: float = 20.0) -> DesignStage:
     """Run :func:`design_loop` (defaults: series structure, no-overshoot goal) and judge it."""
-    d = design_loop(plant, u_min=u_min, u_max=u_max, fs=fs, seed=seed,
-                    identification_s=identification_s)
+    gap = None if output_gap is None else (float(output_gap[0]), float(output_gap[1]))
+    try:
+        d = design_loop(plant, u_min=u_min, u_max=u_max, fs=fs, seed=seed,
+                        identification_s=identification_s)
+    except HystnarxError as exc:
+        return DesignStage(None, gap, (), error=str(exc))
     verdicts = []
     for q in d.verification.steps:
         in_gap = output_gap is not None and output_gap[0] <= q.level <= output_gap[1]
@@ -97,4 +116,4 @@ def design_stage(plant: Plant, *, u_min: float, u_max: float, fs: float, seed: i
             ripple_pct=q.ripple_pct, sse_pct=q.sse_pct,
             overshoot_met=bool(q.overshoot_pct <= MAX_OVERSHOOT_PCT),
             limit_cycle_free=bool(q.ripple_pct <= RIPPLE_LIMIT_PCT)))
-    return DesignStage(d, None if output_gap is None else tuple(output_gap), tuple(verdicts))
+    return DesignStage(d, gap, tuple(verdicts))

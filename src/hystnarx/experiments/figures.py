@@ -92,6 +92,8 @@ def write_figures(res: ReproduceResult, out: Path) -> dict[str, Path]:
         save(fname, plotting.tracking(lp.t, lp.reference, lp.y, xlabel="time (s)",
                                       ylabel="output y (V)",
                                       title=f"Tracking the Fig. 10 reference '{which}'"))
+    if res.design.design is None:  # design_loop failed: its error is in the report
+        return figs
     v = res.design.design.verification
     for run_, fname, title in ((v.step_run, "design_steps", "design_loop: verification steps"),
                                (v.sine_run, "design_sine", "design_loop: sine tracking")):

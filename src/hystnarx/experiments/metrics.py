@@ -36,7 +36,7 @@ METRIC_KEYS = {
     "output_gap": "the band of outputs (V) with no stable equilibrium of the reconstruction",
     "design": "hystnarx.design_loop on the circuit (series, no-overshoot goal): summary, "
     "per-step overshoot / ripple / SSE, whether overshoot ≤ 5 % and no limit cycle outside "
-    "output_gap were met",
+    "output_gap were met (or its error, with nothing met, when design_loop failed)",
 }
 
 

@@ -186,8 +186,11 @@ def _tracking(rep: Report, res: ReproduceResult, figs: dict[str, Path]) -> None:
 def _design(rep: Report, res: ReproduceResult, figs: dict[str, Path]) -> None:
     stage = res.design
     d = stage.design
-    summ = d.summary()
     rep.section("The loop by design_loop (no-overshoot goal)")
+    if d is None:
+        rep.paragraph(f"Seed {res.config.seed}: {stage.statement()}.")
+        return
+    summ = d.summary()
     rep.paragraph(
         f"hystnarx.design_loop on the circuit behind the DAQ, seed {res.config.seed}, no other "
         f"setting: structure {d.structure}, lead {d.lead} sample(s), {d.tuning.rule}. "
