@@ -26,12 +26,16 @@ LAYER = {
     "control": 1, "closedloop": 6, "adaptive_scenarios": 6,
     "narx.online": 4, "inverse.adaptive": 5,
     "limits": 0, "narx.streaming": 4, "loop_design": 7,
-    "plotting": 7, "report": 7, "experiments": 7, "sweep": 7,
+    "plotting": 1, "report": 7, "experiments": 7, "sweep": 7,
     "cli": 8, "cli._base": 8, "cli.models": 8, "cli.analyze": 8, "cli.inverse": 8,
     "cli.control": 8, "cli.loop": 8, "cli.design": 8, "cli.sweep": 8, "__main__": 8,
     "control.loopquality": 1, "plants.callable": 2,
     "design": 7, "design.simulate": 6, "design.result": 6,
     "design.procedure": 6, "design.report": 7, "design.stage": 6,
+    "experiments.config": 7, "experiments.acquisition": 7, "experiments.identification": 7,
+    "experiments.bounding": 7, "experiments.compensation": 7, "experiments.table2": 7,
+    "experiments.tracking": 7, "experiments.result": 7, "experiments.metrics": 7,
+    "experiments.figures": 7, "experiments.reporting": 7, "experiments.pipeline": 7,
 }
 
 
