@@ -265,7 +265,7 @@ def test_option_values(d, capsys):
         (["tf-identify", data, "--input", "u", "--output", "y", "--fs", "-inf"], "err"),
         (["identify", data, "--input", "u", "--output", "y", "--fs", "-1e3"], "err"),
         (["loop", "--sample-rate", "-inf", "--duration", "0.05"], "err"),
-        (["loop", "--kp", "-1e-3", "--duration", "0.05"], "any"),
+        (["loop", "--kp", "-1e-3", "--model", m, "--duration", "0.05"], "any"),
         (["loop", "--model", d / "two_inputs.json", "--duration", "0.05"], "err"),
         (["tune", d / "tf.json", "--wc", "1e308"], "err"),  # numpy overflow warnings held
         (["tune", d / "tf.json", "--wc", "-inf"], "err"),

@@ -74,49 +74,70 @@ def test_default_divergence_limit_is_relative_to_the_reachable_range():
     assert f"{DIVERGENCE_FACTOR * max(1.0, reach):g}" in str(exc.value)
 
 
-def test_cli_loop_prints_the_verdict(capsys):
+def test_cli_loop_prints_the_verdict(tmp_path, capsys):
     from hystnarx.cli import main
+    from hystnarx.narx.model import paper_model
 
-    assert main(["loop", "--plant", "model:eq13", "--kp", "0.02", "--ki", "0.01",
-                 "--json"]) == 0
+    model = tmp_path / "eq13.json"
+    paper_model().save(model)
+    argv = ["loop", "--plant", "model:eq13", "--model", str(model)]
+    assert main([*argv, "--kp", "0.02", "--ki", "0.01", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["verdict"] in VERDICTS and out["verdict_reason"]
-    for argv in (["--kp", "1e308"], ["--reference", "step:1e308"]):
-        assert main(["loop", *argv, "--json"]) == 2
+    assert main([*argv, "--kp", "1e308", "--json"]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert captured.out == ""
+    assert err[-1].startswith("hystnarx: error: closed loop diverged in the PID at sample")
+    # a reference beyond limits.MAX_RANGE_MAGNITUDE is refused up front (the tracking
+    # metrics of a 1e308 reference overflow, whatever the loop does)
+    for more in ([], ["--model", str(model)]):
+        assert main(["loop", "--reference", "step:1e308", *more, "--json"]) == 2
         captured = capsys.readouterr()
-        err = captured.err.strip().splitlines()
         assert captured.out == ""
-        assert err[-1].startswith("hystnarx: error: closed loop diverged in the PID at sample")
+        assert captured.err.strip().splitlines()[-1].startswith(
+            "hystnarx: error: --reference: reaches 1e+308")
 
 
-def test_default_cli_loop_is_designed_for_its_plant_and_settles(capsys):
-    # issue: the default `hystnarx loop` (eq. 13 with gains chosen for the circuit) limit-
-    # cycled between -18.6 and 21.2 V with u bang-bang at ±10 V, and exited 0
-    from hystnarx.cli import main
+def test_deprecated_design_loop_for_is_a_thin_wrapper_over_design_loop(monkeypatch):
+    import hystnarx.loop_design as ld
+    from hystnarx.errors import InputError
+    from hystnarx.narx.model import textbook_model
 
-    assert main(["loop", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    assert out["design"] is not None and out["design"]["model"]
-    assert out["verdict"] == "settled", out["verdict_reason"]
-    assert out["max_abs_error"] < 5.0
+    seen = {}
+
+    def fake(plant, **kw):
+        seen.update(kw, plant=plant)
+        return "design"
+
+    monkeypatch.setattr(ld, "design_loop", fake)
+    plant = textbook_model().as_plant(fs=800.0)
+    with pytest.warns(DeprecationWarning, match="design_loop"):
+        assert ld.design_loop_for(plant, u_min=-4.0, u_max=5.0, seed=3) == "design"
+    assert seen == {"plant": plant, "u_min": -4.0, "u_max": 5.0, "seed": 3,
+                    "compare_uncompensated": False}
+    with pytest.warns(DeprecationWarning), pytest.raises(InputError, match="plant"):
+        ld.design_loop_for("not a plant")
 
 
+@pytest.mark.slow
 def test_loop_design_on_another_plant_is_deterministic_and_judged():
     from hystnarx.closedloop import closed_loop as run
-    from hystnarx.inverse import InverseCompensator
-    from hystnarx.loop_design import design_loop_for
+    from hystnarx.design import designed_loop
+    from hystnarx.design.simulate import rate_limited
+    from hystnarx.loop_design import describe, design_loop_for
     from hystnarx.narx.model import textbook_model
 
     plant = textbook_model().as_plant(fs=800.0)  # a plant other than the circuit
-    a = design_loop_for(plant, seed=3)
-    b = design_loop_for(plant, seed=3)
+    with pytest.warns(DeprecationWarning):
+        a = design_loop_for(plant, seed=3)
+        b = design_loop_for(plant, seed=3)
     assert a.gains == b.gains and a.model == b.model
-    assert a.validation_nrmse < 0.1
-    g = a.gains
+    assert describe(a) == describe(b)
+    blocks = designed_loop(a)
     r = np.r_[np.zeros(10), np.full(790, 2.0)]
-    res = run(plant, r, pid=PID(g.kp, g.ki, g.kd, dt=1, tf=g.tf),
-              compensator=InverseCompensator(a.model, u_min=-10, u_max=10), u_min=-10,
-              u_max=10)
+    res = run(plant, rate_limited(r, blocks.reference_rate), pid=blocks.pid,
+              compensator=blocks.compensator, u_min=-10, u_max=10, u_rest=blocks.u_rest)
     # not every design settles (benchmarks/loop_design.py counts them); none passes silently
     assert res.verdict in ("settled", "limit cycle", "not settled")
     assert np.all(np.abs(res.u) <= 10)

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from typing import Any
 
@@ -76,17 +77,17 @@ def _configure_loop(p: argparse.ArgumentParser) -> None:
                         "step(u))")
     p.add_argument("--daq", action="store_true",
                    help="see the plant through a 16-bit ±10 V DAQ (quantised input and output)")
-    p.add_argument("--model", help="model file of the inverse compensation (default: a "
-                   "model identified on the plant, gains tuned on it; hystnarx.loop_design)")
+    p.add_argument("--model", help="model file of the inverse compensation (default: the "
+                   "loop designed for the plant by hystnarx.design_loop, goal no-overshoot)")
     p.add_argument("--no-compensation", action="store_true",
                    help="PID alone, without the inverse compensator")
     p.add_argument("--sign-mode", choices=("consistent", "previous"), default="consistent",
                    help="sign resolution of the inverse (consistent)")
     p.add_argument("--gains", metavar="GAINS.json", help="gains file from 'hystnarx tune -o'")
     p.add_argument("--kp", type=float,
-                   help="proportional gain (default: tuned for the model; 0.3 with --model)")
+                   help="proportional gain (default: the design's; 0.3 with --model)")
     p.add_argument("--ki", type=float,
-                   help="integral gain (default: tuned; 0.6 per sample with --model)")
+                   help="integral gain (default: the design's; 0.6 per sample with --model)")
     p.add_argument("--kd", type=float, help="derivative gain (default 0)")
     p.add_argument("--tf", type=float, default=None,
                    help="derivative filter time constant (default: the gains file's, else 1)")
@@ -101,7 +102,8 @@ def _configure_loop(p: argparse.ArgumentParser) -> None:
                    help="sample rate of the plant and the loop in Hz (800)")
     p.add_argument("--noise-rms", type=float, default=0.0,
                    help="RMS of the measurement noise, output units (0)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (0)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the measurement noise and of the default design (0)")
     p.add_argument("--u-min", type=float, default=-10.0, help="actuator lower limit (-10)")
     p.add_argument("--u-max", type=float, default=10.0, help="actuator upper limit (10)")
     p.add_argument("-o", "--out", metavar="LOOP.csv", help="write the closed-loop signals")
@@ -109,6 +111,21 @@ def _configure_loop(p: argparse.ArgumentParser) -> None:
 
 
 def _loop_reference(args: argparse.Namespace, fs: float) -> tuple[Any, str]:
+    """The reference and its kind, its magnitude checked against
+    ``limits.MAX_RANGE_MAGNITUDE`` (beyond it the tracking metrics overflow)."""
+    import numpy as np
+
+    from ..limits import MAX_RANGE_MAGNITUDE
+
+    r, kind = _loop_reference_signal(args, fs)
+    peak = float(np.max(np.abs(r))) if r.size else 0.0
+    if peak > MAX_RANGE_MAGNITUDE:
+        raise InputError("--reference", f"reaches {peak:g}, beyond ±{MAX_RANGE_MAGNITUDE:g} "
+                                        "(hystnarx.limits.MAX_RANGE_MAGNITUDE)")
+    return r, kind
+
+
+def _loop_reference_signal(args: argparse.Namespace, fs: float) -> tuple[Any, str]:
     import numpy as np
 
     from .. import signals
@@ -182,6 +199,34 @@ def _loop_plant(name: str, fs: float, daq: bool) -> Any:
     return plant
 
 
+#: Designs of this process, by (plant, sample rate, DAQ, actuator range, seed): the design
+#: is deterministic, so a script (or a test) calling ``main(["loop", ...])`` again on a
+#: built-in plant reuses it instead of re-running ``design_loop`` (tens of seconds).
+_DESIGNS: dict[tuple[Any, ...], Any] = {}
+
+
+def _default_design(args: argparse.Namespace, plant: Any) -> Any:
+    """``design_loop`` on the loop's plant: goal no-overshoot, series structure, no
+    uncompensated baseline."""
+    from ..design import design_loop
+
+    key = (args.plant, args.sample_rate, args.daq, args.u_min, args.u_max, args.seed)
+    cacheable = args.plant in _LOOP_PLANTS or ":" not in args.plant
+    if cacheable and key in _DESIGNS:
+        return _DESIGNS[key]
+    design = design_loop(plant, u_min=args.u_min, u_max=args.u_max, fs=args.sample_rate,
+                         seed=args.seed, compare_uncompensated=False)
+    if cacheable:
+        _DESIGNS[key] = design
+    return design
+
+
+def _describe(design: Any) -> dict[str, Any]:
+    from ..loop_design import describe
+
+    return describe(design)
+
+
 @_command(
     "loop",
     help="closed-loop run (inverse compensation + PID, Fig. 5) on a built-in plant",
@@ -203,17 +248,21 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     reference, kind = _loop_reference(args, fs)
     kp, ki, kd, tf, unit = _loop_gains(args, fs)
     plant = _loop_plant(args.plant, fs, args.daq)
-    design = None
+    design = blocks = None
     if args.model is None and not args.no_compensation:  # defaults designed for the plant
-        from ..loop_design import describe, design_loop_for
+        from ..design import designed_loop
 
-        ui.status(f"designing the default loop for {args.plant} (identify a model, tune a PID)")
-        design = design_loop_for(plant, u_min=args.u_min, u_max=args.u_max, seed=args.seed)
+        ui.status(f"designing the default loop for {args.plant} (hystnarx.design_loop: "
+                  "identification, inverse, no-overshoot tuning, verification)")
+        design = _default_design(args, plant)
+        blocks = designed_loop(design)
         if args.gains is None and all(v is None for v in (args.kp, args.ki, args.kd)):
             g = design.gains
             kp, ki, kd, unit = g.kp, g.ki, g.kd, "samples"
             tf = g.tf if args.tf is None else args.tf
-    pid = PID(kp, ki, kd, dt=1.0 if unit == "samples" else 1.0 / fs, tf=tf)
+    pid_limits = {} if blocks is None else {"u_min": blocks.pid.u_min,
+                                            "u_max": blocks.pid.u_max}
+    pid = PID(kp, ki, kd, dt=1.0 if unit == "samples" else 1.0 / fs, tf=tf, **pid_limits)
     compensator = None
     if args.no_compensation:
         if args.model is not None:
@@ -231,24 +280,33 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
               f"{'with' if compensator else 'without'} inverse compensation")
     from ..plants.callable import CallablePlant
 
+    rate = math.inf if blocks is None else blocks.reference_rate
+    u_rest = 0.0 if blocks is None else blocks.u_rest
     if isinstance(plant, CallablePlant):  # a Python plant: the slow path
         from ..design import run_loop
 
         if args.noise_rms:
             raise InputError("--noise-rms", "is not supported with a Python plant")
         res = run_loop(plant, reference, pid=pid, compensator=compensator, structure="series",
-                       u_min=args.u_min, u_max=args.u_max)
+                       u_min=args.u_min, u_max=args.u_max, u_rest=u_rest, max_step=rate)
+        res = dataclasses.replace(res, u_min=args.u_min, u_max=args.u_max)
     else:
-        res = loop.closed_loop(plant, reference, pid=pid, compensator=compensator,
-                               noise_rms=args.noise_rms, seed=args.seed, u_min=args.u_min,
-                               u_max=args.u_max)
+        from ..design.simulate import rate_limited
+
+        # the designed loop's reference prefilter (its rate is part of the design); the run
+        # is judged against the reference asked for
+        res = loop.closed_loop(plant, rate_limited(reference, rate), pid=pid,
+                               compensator=compensator, noise_rms=args.noise_rms,
+                               seed=args.seed, u_min=args.u_min, u_max=args.u_max,
+                               u_rest=u_rest)
+        res = dataclasses.replace(res, reference=reference)
     track = res.tracking()
     result: dict[str, Any] = {
         "command": "loop", "plant": args.plant, "compensated": res.compensated,
         "gains": {"kp": kp, "ki": ki, "kd": kd, "tf": tf, "time_unit": unit},
         "n_samples": int(reference.size), "fs": fs, "tracking_rmse": track.rmse,
         "tracking_nrmse": track.nrmse, "max_abs_error": track.max_abs, "step_info": None,
-        "design": None if design is None else describe(design),
+        "design": None if design is None else _describe(design),
     }
     ui.say(f"closed loop on {args.plant} ({'with' if res.compensated else 'without'} inverse "
            f"compensation), PID Kp = {kp:g}, Ki = {ki:g}, Kd = {kd:g}, Tf = {tf:g} "
@@ -256,8 +314,12 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     ui.say(f"tracking RMSE {_fmt(track.rmse)}, nRMSE {_fmt(track.nrmse)}, max |error| "
            f"{_fmt(track.max_abs)}")
     if design is not None:
-        ui.say(f"default design: model {design.model_name!r} identified on {args.plant} "
-               f"(validation nRMSE {_fmt(design.validation_nrmse)}), gains tuned on it")
+        v = design.verification
+        ui.say(f"default design (hystnarx.design_loop, goal {design.tuning.goal}): "
+               f"{design.tuning.rule}; verification on {len(v.steps)} steps: overshoot "
+               f"{_fmt(v.overshoot_pct)} %, stable {v.stable}")
+        for w in design.warnings:
+            ui.warn(w)
     verdict = res.assess()
     result["verdict"], result["verdict_reason"] = verdict.verdict, verdict.reason
     ui.say(f"verdict: {verdict.verdict} ({verdict.reason})")

@@ -7,7 +7,7 @@ feed-forward + feedback structure; :class:`LoopDesign` holds every intermediate.
 """
 
 from ..inverse import CompensationModel, identify_for_compensation
-from .procedure import design_loop, loop_input
+from .procedure import DesignedLoop, design_loop, designed_loop, loop_input
 from .report import DesignSection, report_section
 from .result import LoopDesign, LoopVerification, TuningRecord
 from .simulate import run_loop
@@ -15,10 +15,12 @@ from .simulate import run_loop
 __all__ = [
     "CompensationModel",
     "DesignSection",
+    "DesignedLoop",
     "LoopDesign",
     "LoopVerification",
     "TuningRecord",
     "design_loop",
+    "designed_loop",
     "identify_for_compensation",
     "loop_input",
     "report_section",

@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -64,7 +64,7 @@ from ..signals import filtered_noise, triangle
 from .result import LoopDesign, LoopVerification, TuningRecord
 from .simulate import run_loop
 
-__all__ = ["design_loop", "loop_input"]
+__all__ = ["DesignedLoop", "design_loop", "designed_loop", "loop_input"]
 
 STRUCTURES = ("series", "feedforward")
 GOALS = ("no-overshoot", "phase-margin", "time-constant")
@@ -187,6 +187,25 @@ def _pid(gains: PIDGains, limits: tuple[float, float]) -> PID:
                u_min=limits[0], u_max=limits[1])
 
 
+def _pid_limits(structure: str, compensated: bool, lo: float, hi: float,
+                y_range: tuple[float, float]) -> tuple[float, float]:
+    """Limits of the PID output: the actuator range without an inverse; in the series loop
+    the reachable output range widened by 5 % (the PID output is a wanted output: beyond
+    the reachable range it only winds up); ± the input span as a feed-forward correction."""
+    y_lo, y_hi = y_range
+    span = y_hi - y_lo
+    if not compensated:
+        return (lo, hi)
+    if structure == "series":
+        return (y_lo - 0.05 * span, y_hi + 0.05 * span)
+    return (-(hi - lo), hi - lo)
+
+
+def _u_rest(lo: float, hi: float) -> float:
+    """The input that holds a plant at rest: 0 when in range, else the lower limit."""
+    return 0.0 if lo <= 0 <= hi else lo
+
+
 class _Loop:
     """What a verification run needs: plant, structure, compensator factory, limits."""
 
@@ -195,14 +214,7 @@ class _Loop:
         self.max_step = max_step
         self.lo, self.hi, self.fs = lo, hi, fs
         self.y_lo, self.y_hi = y_range
-        span = self.y_hi - self.y_lo
-        if model is None:
-            self.pid_limits = (lo, hi)
-        elif structure == "series":
-            # the PID output is a wanted output: beyond the reachable range it only winds up
-            self.pid_limits = (self.y_lo - 0.05 * span, self.y_hi + 0.05 * span)
-        else:
-            self.pid_limits = (-(hi - lo), hi - lo)
+        self.pid_limits = _pid_limits(structure, model is not None, lo, hi, y_range)
 
     def ramp_samples(self) -> float:
         """Samples the reference prefilter needs to cross the output range."""
@@ -220,9 +232,8 @@ class _Loop:
         return run_loop(self.plant, reference, pid=_pid(gains, self.pid_limits),
                         compensator=self.compensator(), structure=self.structure,
                         max_step=self.max_step,
-                        u_min=self.lo, u_max=self.hi, u_rest=0.0 if self.lo <= 0 <= self.hi
-                        else self.lo, limit=1e3 * max(1.0, abs(self.y_hi), abs(self.y_lo),
-                                                      span))
+                        u_min=self.lo, u_max=self.hi, u_rest=_u_rest(self.lo, self.hi),
+                        limit=1e3 * max(1.0, abs(self.y_hi), abs(self.y_lo), span))
 
     def steps(self, gains: PIDGains, levels: Sequence[float], hold: int):
         span = self.y_hi - self.y_lo
@@ -504,3 +515,54 @@ def _design(*, plant, ident, plant_tf, fs, lo, hi, y_range, goal, seed, phase_ma
         + "; " + "; ".join(getattr(ident.report, "reasons", ())),
         lead=int(lead), tf=tf, tf_nrmse=float(tf_res.nrmse_), tuning=tuning,
         verification=ver, warnings=tuple(notes), seed=seed)
+
+
+class DesignedLoop(NamedTuple):
+    """The blocks of a designed loop, as its verification ran them (:func:`designed_loop`).
+
+    Attributes
+    ----------
+    pid : PID
+        The tuned PID (sample time) with the design's output limits.
+    compensator : InverseCompensator or None
+        A fresh inverse compensator of the design's model (``None`` without inverse).
+    reference_rate : float
+        Largest change per sample of the reference prefilter
+        (:func:`~hystnarx.design.simulate.rate_limited`; inf: none).
+    u_rest : float
+        The plant input that holds the initial state.
+    structure : str
+        ``"series"`` or ``"feedforward"``.
+    """
+
+    pid: PID
+    compensator: InverseCompensator | None
+    reference_rate: float
+    u_rest: float
+    structure: str
+
+
+def designed_loop(design: LoopDesign) -> DesignedLoop:
+    """PID, compensator and reference prefilter of ``design``'s loop, ready to run.
+
+    The same blocks as the design's verification (:func:`design_loop`, stage 5): run them
+    with :func:`~hystnarx.design.run_loop` (``max_step=reference_rate``), or, for the series
+    structure on a compiled plant, with :func:`~hystnarx.closedloop.closed_loop` on
+    ``rate_limited(reference, reference_rate)``.
+
+    Parameters
+    ----------
+    design : LoopDesign
+
+    Returns
+    -------
+    DesignedLoop
+    """
+    if not isinstance(design, LoopDesign):
+        raise InputError("design", f"must be a LoopDesign, got {type(design).__name__}")
+    lo, hi = design.input_range
+    limits = _pid_limits(design.structure, design.compensated, lo, hi, design.output_range)
+    comp = None if design.model is None else InverseCompensator(design.model, u_min=lo,
+                                                                u_max=hi)
+    return DesignedLoop(_pid(design.gains, limits), comp, float(design.tuning.reference_rate),
+                        _u_rest(lo, hi), design.structure)
