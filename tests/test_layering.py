@@ -26,7 +26,7 @@ LAYER = {
     "control": 1, "closedloop": 6, "adaptive_scenarios": 6,
     "narx.online": 4, "inverse.adaptive": 5,
     "limits": 0, "narx.streaming": 4, "loop_design": 7,
-    "plotting": 7, "report": 7, "experiments": 7, "sweep": 7,
+    "plotting": 7, "report": 7, "experiments": 7, "sweep": 7, "plotting_adaptive": 7,
     "cli": 8, "cli._base": 8, "cli.models": 8, "cli.analyze": 8, "cli.inverse": 8,
     "cli.control": 8, "cli.loop": 8, "cli.design": 8, "cli.sweep": 8, "__main__": 8,
     "control.loopquality": 1, "plants.callable": 2,
