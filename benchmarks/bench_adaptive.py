@@ -15,10 +15,16 @@ Figures:
   ``ratio_vs_fixed`` = fixed RMSE / adaptive RMSE and ``ratio_vs_fresh`` = adaptive RMSE /
   fresh RMSE, worst over plants and noise levels (goals ≥ 2 and ≤ 1.3).
 
+* ``--plot FILE``: the report figure (:mod:`hystnarx.plotting_adaptive`), one column per
+  plant of the noisy scenarios: θ of the adaptive law over time beside the drift factors,
+  and the tracking error of the fixed, adaptive and freshly identified loops; written as
+  FILE.png and FILE.svg.
+
 Usage::
 
     python benchmarks/bench_adaptive.py            # human-readable (~30 s)
     python benchmarks/bench_adaptive.py --json     # one JSON object
+    python benchmarks/bench_adaptive.py --plot adaptive_drift.png
 """
 
 from __future__ import annotations
@@ -114,12 +120,15 @@ def step_cost(n: int, repeat: int) -> dict:
     }
 
 
-def drift_table(noise_levels: list[float], seed: int) -> list[dict]:
+def drift_table(noise_levels: list[float], seed: int, keep: dict | None = None) -> list[dict]:
+    """One row per plant and noise level; the last noise level's results go into ``keep``."""
     rows = []
     for plant in sorted(SCENARIO_PLANTS):
         for noise in noise_levels:
             t = time.perf_counter()
             res = run_drift_scenario(plant, noise_rms=noise, seed=seed)
+            if keep is not None and noise == noise_levels[-1]:
+                keep[plant] = res
             flags = res.loops["adaptive"].flags
             rows.append({
                 "plant": plant, "noise_rms": noise, **{f"rmse_{k}": v
@@ -132,16 +141,32 @@ def drift_table(noise_levels: list[float], seed: int) -> list[dict]:
     return rows
 
 
+def report_figure(results: dict, path: str) -> tuple:
+    """Parameters over time and tracking errors, one column per plant; returns the paths."""
+    from hystnarx.plotting import new_figure, save_figure
+    from hystnarx.plotting_adaptive import drift_scenario_figure
+
+    fig, axes = new_figure(2, len(results), figsize=(6.0 * len(results), 6.0))
+    for j, (plant, res) in enumerate(sorted(results.items())):
+        drift_scenario_figure(res, axes=(axes[0, j], axes[1, j]),
+                              title=f"{plant}: parameters of the adaptive law")
+    return save_figure(fig, path)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--samples", type=int, default=500_000, help="loop length timed")
     ap.add_argument("--repeat", type=int, default=3, help="best of N")
     ap.add_argument("--seed", type=int, default=7, help="seed of the loops' noise")
+    ap.add_argument("--plot", metavar="FILE", help="write the report figure (FILE.png, .svg)")
     args = ap.parse_args()
     out = step_cost(args.samples, args.repeat)
-    rows = drift_table([0.0, 0.005], args.seed)
+    kept: dict = {}
+    rows = drift_table([0.0, 0.005], args.seed, kept)
     out["drift_table"] = rows
+    if args.plot:
+        out["figure"] = [str(p) for p in report_figure(kept, args.plot)]
     out["ratio_vs_fixed"] = min(r["ratio_vs_fixed"] for r in rows)
     out["ratio_vs_fresh"] = max(r["ratio_vs_fresh"] for r in rows)
     if args.json:
@@ -162,6 +187,8 @@ def main() -> None:
               f"{r['ratio_vs_fresh']:8.2f}")
     print(f"worst: ratio_vs_fixed {out['ratio_vs_fixed']:.2f} (goal ≥ 2), ratio_vs_fresh "
           f"{out['ratio_vs_fresh']:.2f} (goal ≤ 1.3)")
+    if args.plot:
+        print(f"figure written to {', '.join(out['figure'])}")
 
 
 if __name__ == "__main__":

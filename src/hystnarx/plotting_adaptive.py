@@ -23,6 +23,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
@@ -59,6 +60,7 @@ def adaptive_figure(
     scored_from: float | None = None,
     output_unit: str = "V",
     title: str | None = None,
+    axes: Sequence[Axes] | None = None,
 ) -> Figure:
     """Parameters of the adaptive law over time (top) and tracking errors (bottom).
 
@@ -83,10 +85,14 @@ def adaptive_figure(
     output_unit : str
         Unit of the output (axis label).
     title : str, optional
+    axes : pair of matplotlib Axes, optional
+        Draw into these (top, bottom), e.g. from ``pyplot.subplots(2, 1, sharex=True)``;
+        default: a new figure on an Agg canvas (:func:`hystnarx.plotting.new_figure`).
 
     Returns
     -------
     matplotlib.figure.Figure
+        The figure drawn into.
     """
     tp = as_signal(t_parameters, "t_parameters")
     theta = np.asarray(parameters, dtype=np.float64)
@@ -110,8 +116,14 @@ def adaptive_figure(
     window = np.ones(tt.size, dtype=bool) if scored_from is None else tt >= float(scored_from)
     if not window.any():
         raise InputError("scored_from", f"is after the end of the run ({tt[-1]:g} s)")
-    fig, axes = new_figure(2, 1, figsize=(7.5, 5.6), sharex=True, height_ratios=[1.0, 1.0])
-    ax1, ax2 = axes[:, 0]
+    if axes is None:
+        fig, grid = new_figure(2, 1, figsize=(7.5, 5.6), sharex=True)
+        ax1, ax2 = grid[:, 0]
+    else:
+        if len(axes) != 2 or not all(isinstance(a, Axes) for a in axes):
+            raise InputError("axes", "must be two matplotlib Axes (top, bottom)")
+        ax1, ax2 = axes
+        fig = ax1.figure
     rel = _relative(theta)
     for j, name in enumerate(terms):
         ax1.plot(tp, rel[:, j], lw=1.3, label=f"θ[{name}]")
@@ -127,6 +139,7 @@ def adaptive_figure(
     for name, e in errs.items():
         rmse = float(np.sqrt(np.mean(e[window] ** 2)))
         ax2.plot(tt, e, lw=1.0, color=_LOOP_COLORS.get(name),
+                 zorder=3 if name == "adaptive" else 2,  # the adaptive loop on top
                  label=f"{name} (RMSE {rmse:.3g} {output_unit})")
     # the start-up transient (the loop catching the reference) would flatten the rest
     settled = tt >= tt[0] + 0.05 * (tt[-1] - tt[0])
@@ -142,7 +155,8 @@ def adaptive_figure(
     return fig
 
 
-def drift_scenario_figure(result: DriftScenarioResult, *, title: str | None = None) -> Figure:
+def drift_scenario_figure(result: DriftScenarioResult, *, title: str | None = None,
+                          axes: Sequence[Axes] | None = None) -> Figure:
     """:func:`adaptive_figure` of a :func:`~hystnarx.adaptive_scenarios.run_drift_scenario`
     result: θ of the adaptive loop with the drift factors, and the three loops' errors with
     their RMSE over the scored last ``score_s`` seconds."""
@@ -156,4 +170,5 @@ def drift_scenario_figure(result: DriftScenarioResult, *, title: str | None = No
         loop.t_parameters, loop.parameters, loop.terms, result.t, result.tracking_error,
         scales={"width": result.width_scale, "gain": result.gain_scale},
         scored_from=float(result.t[-1] + result.t[1] - result.score_s),
-        title=title or f"{result.plant}: drifting plant, adaptive vs fixed inverse")
+        title=title or f"{result.plant}: drifting plant, adaptive vs fixed inverse",
+        axes=axes)
