@@ -94,3 +94,65 @@ def test_bad_scenario_arguments():
     with pytest.raises(InputError, match="drift"):
         run_drift_scenario("backlash", drift="ramp")
     assert default_drift().scales(100.0) == pytest.approx((1.32, 0.72))
+
+
+def _abrupt_hold_gain_change(plant_name, seed, *, trace_max_bound=True, hold_s=60.0):
+    """A 0.4 Hz sine for 5 s that stops at full slope, then a constant reference for
+    ``hold_s`` with 5 mV measurement noise; returns the largest relative change of the
+    adaptive law's input gain over the hold, and the run. Seeded: forgetting in
+    [0.98, 0.998]."""
+    from hystnarx.adaptive_scenarios import (
+        adaptive_closed_loop,
+        identification_data,
+        identify_plant_model,
+        loop_pid,
+    )
+    from hystnarx.inverse.adaptive import AdaptiveInverseCompensator
+    from hystnarx.narx.online import steady_state_covariance
+
+    spec = SCENARIO_PLANTS[plant_name]
+    plant = make_plant(plant_name, fs=spec.fs)
+    model = identify_plant_model(plant, spec.terms, seed=1)
+    u, y = identification_data(plant, seed=1)
+    lam = np.random.default_rng(seed).uniform(0.98, 0.998)
+    p_ss = steady_state_covariance(model, u, y, forgetting=lam, adapt="input")
+    bound = float(np.trace(p_ss))
+    lo, hi = plant.output_range
+    t = np.arange(round(5.0 * spec.fs)) / spec.fs
+    move = 0.5 * (lo + hi) + 0.3 * (hi - lo) * np.sin(2 * np.pi * 0.4 * t)
+    r = np.concatenate([move, np.full(round(hold_s * spec.fs), move[-1])])
+    comp = AdaptiveInverseCompensator(
+        model, output_source="reference", u_min=plant.u_min, u_max=plant.u_max,
+        forgetting=lam, adapt="input", trace_max=bound if trace_max_bound else 1e300,
+        p0=bound / p_ss.shape[0])
+    res = adaptive_closed_loop(plant, r, pid=loop_pid(spec.fs), compensator=comp,
+                               noise_rms=0.005, seed=seed, u_min=plant.u_min,
+                               u_max=plant.u_max, lookahead=comp.lead)
+    th = res.parameters[move.size:, comp.gain_index_]
+    return float(np.max(np.abs(th - th[0])) / abs(th[0])), res, plant
+
+
+def test_no_parameter_windup_through_a_long_constant_reference_over_seeds():
+    """Property (5 seeds, forgetting 0.98–0.998): through 60 s of constant reference with
+    measurement noise after the reference stopped at full slope, the law's input gain on
+    the backlash moves < 10 % with the covariance bound of run_drift_scenario
+    (trace((1 − λ) R⁻¹)); without the bound it moves more on every seed (measured 39–184 %);
+    actuator within limits, no NaN, no freeze or reset."""
+    for seed in range(5):
+        bounded, res, plant = _abrupt_hold_gain_change("backlash", seed)
+        unbounded, _, _ = _abrupt_hold_gain_change("backlash", seed, trace_max_bound=False)
+        assert bounded < 0.10, (seed, bounded)
+        assert unbounded > bounded, (seed, bounded, unbounded)
+        assert np.all(np.isfinite(res.y)) and np.all(np.isfinite(res.parameters))
+        assert plant.u_min <= res.u.min() and res.u.max() <= plant.u_max
+        assert not np.any(res.flags & (AdaptiveFlag.FROZEN | AdaptiveFlag.RESET))
+
+
+@pytest.mark.xfail(strict=True, reason="known: on the Prandtl–Ishlinskii plant a reference "
+                   "that stops at full slope makes the input gain estimate fall to the "
+                   "projection floor (|θ_g,0|/4) within 10 s of the hold, noise or not, "
+                   "covariance bound or not (so not covariance wind-up; measured with "
+                   "and without 5 mV noise, forgetting 0.98–0.998)")
+def test_prandtl_ishlinskii_gain_holds_through_an_abrupt_hold():
+    change, _, _ = _abrupt_hold_gain_change("prandtl-ishlinskii", 0, hold_s=10.0)
+    assert change < 0.10, change

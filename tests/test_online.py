@@ -200,3 +200,35 @@ def test_bad_inputs():
     noisy = hx.PolynomialNARX(["y[k-1]", "x1[k-1]", "e[k-1]"], [0.5, 1.0, 0.1])
     with pytest.raises(InputError, match="noise"):
         OnlineNARX(noisy)
+
+
+@pytest.mark.parametrize("adapt", ["all", "input"])
+def test_no_windup_during_a_long_hold_over_seeds(adapt):
+    """Property (seeded cases: forgetting, hold level, noise): through 20 000 samples of
+    constant input with 1 mV measurement noise, the covariance bound keeps trace P within
+    trace_max/λ (the unbounded P grows by > 10³), and a 50 mV output disturbance right after
+    the hold moves θ by < 5e-3 and ≥ 10× less than it moves the unbounded estimator (the
+    classical symptom of wind-up: a burst when the hold ends)."""
+    true = hx.paper_model()
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        lam, level = rng.uniform(0.98, 0.999), rng.uniform(-1.5, 1.5)
+        x = filtered_noise(fs=800.0, duration=2.0, rms=1.0, seed=seed + 100)
+        xs = np.concatenate([x, np.full(20_001, level)])
+        ys = true.free_run(xs) + 1e-3 * rng.standard_normal(xs.size)
+        ys[-1] += 0.05
+        m = xs.size - 1
+        jumps, traces = [], []
+        for trace_max in (None, 1e300):
+            kw = {} if trace_max is None else {"trace_max": trace_max}
+            rls = OnlineNARX(true, forgetting=lam, p0=1.0, adapt=adapt, **kw).fit(xs[:m], ys[:m])
+            before = rls.coefficients_.copy()
+            traces.append(np.trace(rls.covariance_))
+            rls.fit(xs[m:], ys[m:])
+            assert np.all(np.isfinite(rls.coefficients_))
+            jumps.append(np.max(np.abs(rls.coefficients_ - before)))
+            if trace_max is None:
+                bound = rls.trace_max
+        assert traces[0] <= bound / lam * (1 + 1e-9), (seed, traces)
+        assert traces[1] > 1e3 * bound, (seed, traces)
+        assert jumps[0] < 5e-3 and jumps[0] * 10 <= jumps[1], (seed, jumps)
