@@ -132,7 +132,7 @@ def _configure_loop(p: argparse.ArgumentParser) -> None:
                         "reference; reports both tracking RMSEs and the parameter drift")
     p.add_argument("--forgetting", type=float, default=None,
                    help="RLS forgetting factor of --adaptive (default: the library's, "
-                        f"{_library_forgetting()})")
+                        "AdaptiveInverseCompensator's forgetting, 0.995)")
     p.add_argument("-o", "--out", metavar="LOOP.csv", help="write the closed-loop signals")
     p.add_argument("--plot", metavar="FIG.png",
                    help="plot reference, output and input (--adaptive: parameters over time "
@@ -248,7 +248,7 @@ def _zoo_plant(name: str, fs: float, drift: Any) -> Any:
     if drift is not None:
         if "drift" not in inspect.signature(type(plant)).parameters:
             raise InputError("--drift", f"{name} takes no drift schedule (the zoo plants "
-                                        "backlash, prandtl-ishlinskii and boucwen-actuator do)")
+                                        "backlash, prandtl-ishlinskii and bouc-wen-actuator do)")
         plant = make_plant(name, fs=fs, drift=drift)
     return plant
 
@@ -260,7 +260,7 @@ def _loop_plant(name: str, fs: float, daq: bool, drift: Any = None) -> Any:
         plant = _zoo_plant(name, fs, drift)
     elif drift is not None:
         raise InputError("--drift", f"needs a built-in zoo plant (backlash, "
-                                    f"prandtl-ishlinskii, boucwen-actuator), not {name}")
+                                    f"prandtl-ishlinskii, bouc-wen-actuator), not {name}")
     elif name not in _LOOP_PLANTS:
         from ..plants.base import Plant
         from .design import load_plant_spec
