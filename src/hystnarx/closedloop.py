@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
+from ._kernelgen import bound_kernel
 from ._validation import as_signal, check_choice, check_scalar, make_rng
 from .control.pid import PID
 from .control.stepinfo import StepInfo, step_info, tracking_error
@@ -95,6 +96,9 @@ def _check_blocks(*, pid: Any, compensator: Any, plant: Any = None) -> None:
                                         f"{type(compensator).__name__}")
 
 
+#: Loop structures of :func:`closed_loop` (``structure``).
+STRUCTURES = ("series", "feedforward")
+
 #: Default divergence limit: this factor times what the loop can reach (closed_loop).
 DIVERGENCE_FACTOR = 1e3
 
@@ -109,70 +113,78 @@ def _default_limit(plant: Plant, r: np.ndarray, y0: float) -> float:
     return DIVERGENCE_FACTOR * scale if scale > 0 else 1e9
 
 
-_LOOP_KERNELS: dict[tuple[Any, Any, Any], Any] = {}
+# Placeholders of the kernel templates below: each kernel binds them to the compiled steps
+# of its blocks (``_kernelgen.bound_kernel``; cached on disk when the steps are named).
+_plant_step = _pid_step = _inv_step = None
+
+
+def _loop_kernel(
+    plant_params,
+    plant_state,
+    y0,
+    pid_params,
+    pid_state,
+    inv_params,
+    inv_state,
+    reference,
+    ahead,
+    feedforward,
+    noise,
+    u_min,
+    u_max,
+    limit,
+    y,
+    ym,
+    u,
+    v,
+):  # pragma: no cover - compiled (template of _loop_kernel_for)
+    # One comparison per stage and sample: ``abs(x) < inf`` is False for NaN and ±inf.
+    # The return value encodes where the loop stopped (see _STAGES): -1 = ran through.
+    # feedforward: u_k = inverse(ahead_k) + PID; else u_k = inverse(PID) (Fig. 5).
+    n = reference.shape[0]
+    y[0] = y0
+    for k in range(n):
+        ym[k] = y[k] + noise[k]
+        vk = _pid_step(pid_params, pid_state, reference[k], ym[k])
+        v[k] = vk
+        if not (abs(vk) < np.inf):
+            return _STAGE_CODES * k + _PID
+        if feedforward:
+            uk = _inv_step(inv_params, inv_state, ahead[k], ym[k])
+        else:
+            uk = _inv_step(inv_params, inv_state, vk, ym[k])
+        if not (abs(uk) < np.inf):
+            u[k] = uk
+            return _STAGE_CODES * k + _INVERSE
+        if feedforward:
+            uk += vk
+        if uk > u_max:
+            uk = u_max
+        elif uk < u_min:
+            uk = u_min
+        u[k] = uk
+        yn = _plant_step(plant_params, plant_state, uk)
+        if k + 1 < n:
+            y[k + 1] = yn
+            if not (abs(yn) <= limit):
+                if abs(yn) < np.inf:
+                    return _STAGE_CODES * (k + 1) + _RANGE
+                return _STAGE_CODES * (k + 1) + _PLANT
+        elif not (abs(yn) < np.inf):
+            return _STAGE_CODES * (k + 1) + _PLANT
+    return -1
 
 
 def _loop_kernel_for(plant_step: Any, pid_step: Any, inv_step: Any) -> Any:
     """The batch loop kernel with plant, PID and inverse steps bound at compile time.
 
-    Binding them (rather than passing them as arguments) lets numba inline the three steps;
-    one compilation per combination and process.
+    Binding them (rather than passing them as arguments) lets numba inline the three steps.
+    With named steps (module-level dispatchers: every built-in block but the DAQ wrapper)
+    the kernel is cached on disk, so a fresh process loads it instead of compiling it
+    (:mod:`hystnarx._kernelgen`); else it is compiled once per combination and process.
     """
-    key = (plant_step, pid_step, inv_step)
-    if key in _LOOP_KERNELS:
-        return _LOOP_KERNELS[key]
-
-    @njit
-    def kernel(
-        plant_params,
-        plant_state,
-        y0,
-        pid_params,
-        pid_state,
-        inv_params,
-        inv_state,
-        reference,
-        noise,
-        u_min,
-        u_max,
-        limit,
-        y,
-        ym,
-        u,
-        v,
-    ):  # pragma: no cover - compiled
-        # One comparison per stage and sample: ``abs(x) < inf`` is False for NaN and ±inf.
-        # The return value encodes where the loop stopped (see _STAGES): -1 = ran through.
-        n = reference.shape[0]
-        y[0] = y0
-        for k in range(n):
-            ym[k] = y[k] + noise[k]
-            vk = pid_step(pid_params, pid_state, reference[k], ym[k])
-            v[k] = vk
-            if not (abs(vk) < np.inf):
-                return _STAGE_CODES * k + _PID
-            uk = inv_step(inv_params, inv_state, vk, ym[k])
-            if not (abs(uk) < np.inf):
-                u[k] = uk
-                return _STAGE_CODES * k + _INVERSE
-            if uk > u_max:
-                uk = u_max
-            elif uk < u_min:
-                uk = u_min
-            u[k] = uk
-            yn = plant_step(plant_params, plant_state, uk)
-            if k + 1 < n:
-                y[k + 1] = yn
-                if not (abs(yn) <= limit):
-                    if abs(yn) < np.inf:
-                        return _STAGE_CODES * (k + 1) + _RANGE
-                    return _STAGE_CODES * (k + 1) + _PLANT
-            elif not (abs(yn) < np.inf):
-                return _STAGE_CODES * (k + 1) + _PLANT
-        return -1
-
-    _LOOP_KERNELS[key] = kernel
-    return kernel
+    return bound_kernel(_loop_kernel, _plant_step=plant_step, _pid_step=pid_step,
+                        _inv_step=inv_step)
 
 
 @dataclass
@@ -265,6 +277,7 @@ def closed_loop(
     limit: float | None = None,
     u_rest: float = 0.0,
     on_divergence: str = "raise",
+    structure: str = "series",
 ) -> LoopResult:
     """Simulate the loop of Fig. 5 over a whole reference (one compiled kernel).
 
@@ -297,6 +310,13 @@ def closed_loop(
         ``"raise"``: raise :class:`DivergenceError`. ``"result"``: return the run up to the
         failing sample (all signals finite) with ``verdict == "diverged"`` and the error in
         ``divergence``.
+    structure : {"series", "feedforward"}
+        Where the compensator sits. ``"series"`` (Fig. 5): ``u_k = inverse(v_k)``, the PID
+        output is the output wanted ``lead`` samples ahead. ``"feedforward"``
+        (feed-forward + feedback): ``u_k = inverse(r_{k+L}) + v_k`` with ``L`` the
+        compensator's look-ahead (the reference's last value beyond its end); the PID
+        corrects what the inverse leaves on the error and starts at 0. Without a
+        compensator both are ``u_k = v_k``.
 
     Returns
     -------
@@ -320,6 +340,7 @@ def closed_loop(
     """
     _check_blocks(plant=plant, pid=pid, compensator=compensator)
     check_choice(on_divergence, "on_divergence", ("raise", "result"))
+    check_choice(structure, "structure", STRUCTURES)
     r = as_signal(reference, "reference", min_length=2)
     noise_rms = check_scalar(noise_rms, "noise_rms", nonnegative=True)
     u_min, u_max = _limits(u_min, u_max)
@@ -334,13 +355,21 @@ def closed_loop(
     y0 = float(cp.y0)
     if limit is None:
         limit = _default_limit(plant, r, y0)
-    first = y0 if compensator is not None else check_scalar(u_rest, "u_rest")
+    feedforward = structure == "feedforward" and compensator is not None
+    if compensator is None:
+        first = check_scalar(u_rest, "u_rest")
+    else:
+        first = 0.0 if feedforward else y0
     pid.reset(first, r0=float(r[0]), y0=y0 + float(noise[0]))
     cpid = pid.compiled()
+    ahead = r
     if compensator is not None:
         compensator.reset(y0, u0=check_scalar(u_rest, "u_rest"))
         ci = compensator.compiled()
         inv_step, inv_params, inv_state = ci.step, ci.params, ci.state
+        lead = int(compensator.lead)
+        if feedforward and lead > 0:
+            ahead = np.concatenate([r[lead:], np.full(min(lead, n), r[-1])])[:n]
     else:
         inv_step, inv_params, inv_state = _pass_through, np.zeros(1), np.zeros(1)
     y, ym, u, v = (np.empty(n) for _ in range(4))
@@ -354,6 +383,8 @@ def closed_loop(
         inv_params,
         inv_state,
         r,
+        ahead,
+        feedforward,
         noise,
         float(u_min),
         float(u_max),
@@ -375,36 +406,29 @@ def closed_loop(
                       u_max=float(u_max), noise_rms=noise_rms, divergence=stop)
 
 
-_CONTROLLER_STEPS: dict[tuple[Any, Any], Any] = {}
+def _controller_step(pp, ps, ip, ist, r, y, u_min, u_max):  # pragma: no cover - compiled
+    # Template of _controller_step_for. Returns (u, stop): stop is -1, or the stage that
+    # went non-finite (_STAGES); a non-finite value is never clamped into a valid input.
+    v = _pid_step(pp, ps, r, y)
+    if not (abs(v) < np.inf):
+        return np.nan, _PID
+    u = _inv_step(ip, ist, v, y)
+    if not (abs(u) < np.inf):
+        return np.nan, _INVERSE
+    if u > u_max:
+        return u_max, -1
+    if u < u_min:
+        return u_min, -1
+    return u, -1
 
 
 def _controller_step_for(pid_step: Any, inv_step: Any) -> Any:
     """A compiled ``step(pid_params, pid_state, inv_params, inv_state, r, y, u_min, u_max)``.
 
-    The PID and inverse steps are bound at compile time (closure), so a call passes only
-    arrays and floats: numba's dispatch is then cheap. One compilation per pair per process.
+    The PID and inverse steps are bound at compile time, so a call passes only arrays and
+    floats: numba's dispatch is then cheap. Cached on disk like :func:`_loop_kernel_for`.
     """
-    key = (pid_step, inv_step)
-    if key not in _CONTROLLER_STEPS:
-
-        @njit
-        def step(pp, ps, ip, ist, r, y, u_min, u_max):  # pragma: no cover - compiled
-            # Returns (u, stop): stop is -1, or the stage that went non-finite (_STAGES);
-            # a non-finite value is never clamped into a valid-looking input.
-            v = pid_step(pp, ps, r, y)
-            if not (abs(v) < np.inf):
-                return np.nan, _PID
-            u = inv_step(ip, ist, v, y)
-            if not (abs(u) < np.inf):
-                return np.nan, _INVERSE
-            if u > u_max:
-                return u_max, -1
-            if u < u_min:
-                return u_min, -1
-            return u, -1
-
-        _CONTROLLER_STEPS[key] = step
-    return _CONTROLLER_STEPS[key]
+    return bound_kernel(_controller_step, _pid_step=pid_step, _inv_step=inv_step)
 
 
 class LoopController:
