@@ -59,8 +59,10 @@ from numba import njit
 
 from ._fileio import atomic_write_text, check_output_path
 from ._validation import as_signal, check_choice, check_scalar
-from .closedloop import closed_loop
+from .closedloop import STRUCTURES, LoopResult, closed_loop
 from .control.pid import PID, PIDGains
+from .design.result import LoopDesign
+from .design.simulate import rate_limited
 from .errors import DivergenceError, InputError
 from .execution import run_tasks
 from .inverse import InverseCompensator
@@ -79,7 +81,6 @@ __all__ = [
 #: The circuit's components a tolerance applies to (resistors, inductors, capacitors).
 CIRCUIT_COMPONENTS = ("R1", "R2", "R3", "R4", "R5", "R6", "R7", "R8", "L1", "L2", "C1", "C2")
 DISTRIBUTIONS = ("uniform", "normal")
-STRUCTURES = ("series",)
 #: Quantiles of :meth:`SweepResult.summary` (fractions).
 QUANTILES = (0.05, 0.5, 0.95)
 MEASURES = ("rmse", "sse_pct", "overshoot_pct", "ripple_pct")
@@ -113,8 +114,9 @@ class LoopSpec:
     plant_params : mapping
         Constructor arguments of the nominal plant (for the circuit, fields of
         :class:`~hystnarx.plants.CircuitParameters` are accepted too).
-    structure : {"series"}
-        Loop structure: ``"series"`` is Fig. 5 (PID → inverse → plant).
+    structure : {"series", "feedforward"}
+        Loop structure: ``"series"`` is Fig. 5 (PID → inverse → plant); ``"feedforward"``
+        is ``u = inverse(r) + PID(r − y)`` (:func:`~hystnarx.closedloop.closed_loop`).
     sign_mode : {"consistent", "previous"}
         Sign resolution of the inverse (``docs/inverse.md``).
     noise_rms : float
@@ -124,12 +126,18 @@ class LoopSpec:
         ``(u_min, u_max)``, as ``hystnarx reproduce`` does.
     compare_uncompensated : bool
         Also run the uncompensated loop.
+    reference_rate, baseline_reference_rate : float
+        Largest change per sample of the reference the compensated (uncompensated) loop's
+        controller sees: a causal rate-limiting prefilter (``design_loop``'s
+        ``tuning.reference_rate``); ``inf``: none. Measures are taken against the given
+        reference.
+    u_rest : float or None
+        The plant input that holds its initial state; ``None``: 0 if ``u_min ≤ 0 ≤ u_max``,
+        else ``u_min`` (as ``design_loop``).
 
     Notes
     -----
-    A design result (``LoopDesign``) maps onto this class: ``plant`` and ``plant_params``
-    from the plant it was designed for, ``model``, ``gains``, ``baseline.gains`` →
-    ``baseline_gains``, ``input_range`` → ``(u_min, u_max)``, ``fs``, ``structure``.
+    A result of the design API maps onto this class: :meth:`from_design`.
     """
 
     plant: str
@@ -145,6 +153,9 @@ class LoopSpec:
     noise_rms: float = 0.0
     compensated_limits: tuple[float, float] | None = None
     compare_uncompensated: bool = True
+    reference_rate: float = math.inf
+    baseline_reference_rate: float = math.inf
+    u_rest: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.plant, str) or self.plant not in available_plants():
@@ -179,10 +190,155 @@ class LoopSpec:
             object.__setattr__(self, "compensated_limits", (lo, hi))
         if self.model is None and not self.compare_uncompensated:
             raise InputError("model", "is needed unless compare_uncompensated is True")
+        for name in ("reference_rate", "baseline_reference_rate"):
+            object.__setattr__(self, name, _check_rate(getattr(self, name), name))
+        rest = self.u_rest
+        if rest is None:
+            rest = 0.0 if u_min <= 0.0 <= u_max else u_min
+        object.__setattr__(self, "u_rest", check_scalar(rest, "u_rest"))
+
+    @classmethod
+    def from_design(
+        cls,
+        design: LoopDesign,
+        *,
+        plant_name: str | None = None,
+        params: Mapping[str, Any] | None = None,
+        noise_rms: float = 0.0,
+        compare_uncompensated: bool = True,
+    ) -> LoopSpec:
+        """The loop of a :func:`~hystnarx.design.design_loop` result, for a sweep.
+
+        Parameters
+        ----------
+        design : LoopDesign
+            Either structure (series or feed-forward), with or without the inverse.
+        plant_name : str, optional
+            The plant's name for :func:`~hystnarx.plants.make_plant` (default: the one the
+            design records, ``design.plant_name``).
+        params : mapping, optional
+            Its constructor arguments (default ``design.plant_params``): the nominal plant
+            the variants vary around. The design's sample rate is added.
+        noise_rms : float
+            Measurement noise of the sweep (output units).
+        compare_uncompensated : bool
+            Also run the loop without the inverse, with the gains of ``design.baseline``
+            (the design's own gains when it has no baseline).
+
+        Returns
+        -------
+        LoopSpec
+            The model, gains, actuator range, PID limits (:attr:`LoopDesign.pid_limits`),
+            reference prefilter, structure and sample rate of the design: the sweep's
+            nominal variant runs exactly the design's verification loop (same numbers).
+        """
+        if not isinstance(design, LoopDesign):
+            raise InputError("design", f"must be a LoopDesign (hystnarx.design_loop), got "
+                                       f"{type(design).__name__}")
+        name = plant_name if plant_name is not None else design.plant_name
+        if name is None:
+            raise InputError("plant_name", "the design does not record its plant: give the "
+                                           "name of hystnarx.plants.make_plant it was built "
+                                           "with (and params=its constructor arguments)")
+        kwargs = dict(design.plant_params if params is None else params)
+        base = design.baseline
+        lo, hi = design.input_range
+        comp = design.compensated and design.model is not None
+        return cls(
+            plant=name,
+            model=design.model if comp else None,
+            gains=design.gains,
+            baseline_gains=(base.gains if base is not None else None) if comp else None,
+            u_min=lo,
+            u_max=hi,
+            fs=design.fs,
+            plant_params=kwargs,
+            structure=design.structure,
+            noise_rms=noise_rms,
+            compensated_limits=design.pid_limits if comp else None,
+            compare_uncompensated=bool(compare_uncompensated) or not comp,
+            reference_rate=design.tuning.reference_rate if comp else math.inf,
+            baseline_reference_rate=(base.tuning.reference_rate if base is not None and comp
+                                     else design.tuning.reference_rate),
+        )
 
     def nominal_plant(self) -> Any:
         """The plant with its nominal parameters."""
         return _build_plant(self, {})
+
+    def simulate(
+        self,
+        reference: Any,
+        *,
+        compensated: bool = True,
+        values: Mapping[str, Any] | None = None,
+        noise_seed: int | None = None,
+        compensator: InverseCompensator | None = None,
+        on_divergence: str = "raise",
+    ) -> LoopResult:
+        """One run of the compensated (or uncompensated) loop on a plant variant.
+
+        Parameters
+        ----------
+        reference : array_like
+            The reference (output units).
+        compensated : bool
+            The loop with the inverse (needs ``model``) or without it.
+        values : mapping, optional
+            Parameter values replacing nominal ones (a variant); default the nominal plant.
+        noise_seed : int, optional
+            Seed of the measurement noise (``noise_rms``).
+        compensator : InverseCompensator, optional
+            A compensator of ``model`` to reuse (it is reset); default a new one.
+        on_divergence : {"raise", "result"}
+            As :func:`~hystnarx.closedloop.closed_loop`.
+
+        Returns
+        -------
+        LoopResult
+            Its ``reference`` is the given one (before the prefilter).
+        """
+        r = as_signal(reference, "reference", min_length=2)
+        check_choice(on_divergence, "on_divergence", ("raise", "result"))
+        if compensated and self.model is None:
+            raise InputError("compensated", "needs a model (the spec has none)")
+        if compensated and compensator is None:
+            compensator = self.compensator()
+        return _simulate(self, _build_plant(self, values or {}), r,
+                         compensator=compensator if compensated else None,
+                         noise_seed=noise_seed, on_divergence=on_divergence)
+
+    def compensator(self) -> InverseCompensator:
+        """A new inverse compensator of ``model`` for this loop (eq. 16)."""
+        if self.model is None:
+            raise InputError("model", "the spec has no model to derive an inverse from")
+        return InverseCompensator(self.model, sign_mode=self.sign_mode, u_min=self.u_min,
+                                  u_max=self.u_max)
+
+
+def _check_rate(value: Any, name: str) -> float:
+    """A rate limit: a number > 0, ``inf`` allowed (no limit)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not value > 0:
+        raise InputError(name, f"must be a number > 0 (inf: no prefilter), got {value!r}")
+    return float(value)
+
+
+def _simulate(spec: LoopSpec, plant: Any, r: np.ndarray, *, compensator: Any,
+              noise_seed: int | None, on_divergence: str = "raise") -> LoopResult:
+    """The loop of ``spec`` on ``plant``: with ``compensator``, or the uncompensated one."""
+    if compensator is not None:
+        gains, rate = spec.gains, spec.reference_rate
+        limits = spec.compensated_limits or (spec.u_min, spec.u_max)
+    else:
+        gains, rate = spec.baseline_gains or spec.gains, spec.baseline_reference_rate
+        limits = (spec.u_min, spec.u_max)
+    res = closed_loop(plant, rate_limited(r, rate), pid=_pid(gains, plant.fs, limits),
+                      compensator=compensator, noise_rms=spec.noise_rms, seed=noise_seed,
+                      u_min=spec.u_min, u_max=spec.u_max, u_rest=spec.u_rest,
+                      structure=spec.structure, on_divergence=on_divergence)
+    res.reference = r[:res.reference.shape[0]]
+    return res
 
 
 def _is_circuit(spec: LoopSpec) -> bool:
@@ -416,16 +572,14 @@ def _step_measures(y: np.ndarray, steps) -> tuple[float, float, float]:
     return 100 * max(over), 100 * max(sse), 100 * max(ripple)
 
 
-def _run_loop(spec: LoopSpec, plant: Any, refs: Mapping[str, np.ndarray], *, pid_gains,
-              compensator, limits, noise_seed: int, skip: int, min_hold: int,
+def _run_loop(spec: LoopSpec, plant: Any, refs: Mapping[str, np.ndarray], *,
+              compensator, noise_seed: int, skip: int, min_hold: int,
               ripple_limit_pct: float) -> dict[str, Any]:
     sq, n = 0.0, 0
     over, sse, ripple = [], [], []
     for j, r in enumerate(refs.values()):
         try:
-            res = closed_loop(plant, r, pid=_pid(pid_gains, plant.fs, limits),
-                              compensator=compensator, noise_rms=spec.noise_rms,
-                              seed=noise_seed + j, u_min=spec.u_min, u_max=spec.u_max)
+            res = _simulate(spec, plant, r, compensator=compensator, noise_seed=noise_seed + j)
         except DivergenceError:
             return {"rmse": math.nan, "sse_pct": math.nan, "overshoot_pct": math.nan,
                     "ripple_pct": math.nan, "stable": False, "diverged": True}
@@ -463,8 +617,7 @@ def _compensator(shared: Mapping[str, Any]) -> InverseCompensator | None:
     if key not in _WORKER_CACHE:
         for k in [k for k in _WORKER_CACHE if k[0] != key[0]]:  # an earlier sweep's
             _WORKER_CACHE.pop(k, None)
-        _WORKER_CACHE[key] = InverseCompensator(spec.model, sign_mode=spec.sign_mode,
-                                                u_min=spec.u_min, u_max=spec.u_max)
+        _WORKER_CACHE[key] = spec.compensator()
     return _WORKER_CACHE[key]
 
 
@@ -498,13 +651,9 @@ def _variant(shared: Mapping[str, Any], config: Mapping[str, Any]) -> dict:
               min_hold=shared["min_hold"], ripple_limit_pct=shared["ripple_limit_pct"])
     out: dict[str, Any] = {}
     if spec.model is not None:
-        limits = spec.compensated_limits or (spec.u_min, spec.u_max)
-        out["comp"] = _run_loop(spec, plant, refs, pid_gains=spec.gains,
-                                compensator=_compensator(shared), limits=limits, **kw)
+        out["comp"] = _run_loop(spec, plant, refs, compensator=_compensator(shared), **kw)
     if spec.compare_uncompensated:
-        out["uncomp"] = _run_loop(spec, plant, refs,
-                                  pid_gains=spec.baseline_gains or spec.gains,
-                                  compensator=None, limits=(spec.u_min, spec.u_max), **kw)
+        out["uncomp"] = _run_loop(spec, plant, refs, compensator=None, **kw)
     return out
 
 
@@ -655,7 +804,7 @@ def _rows(configs, outcomes, spec: LoopSpec, names: list[str]):
 
 
 def robustness_sweep(
-    loop: LoopSpec,
+    loop: LoopSpec | LoopDesign,
     *,
     n_variants: int,
     tolerance: float | None = None,
@@ -676,8 +825,10 @@ def robustness_sweep(
 
     Parameters
     ----------
-    loop : LoopSpec
-        The designed loop (plant, model of the inverse, PID gains, limits, structure).
+    loop : LoopSpec or LoopDesign
+        The designed loop (plant, model of the inverse, PID gains, limits, structure); a
+        :func:`~hystnarx.design.design_loop` result that records its plant's name is
+        taken as :meth:`LoopSpec.from_design` of it.
     n_variants : int
         Number of plant variants (rows of the table).
     tolerance : float, optional
@@ -732,8 +883,15 @@ def robustness_sweep(
     >>> len(res), res.failures
     (3, [])
     """
+    if isinstance(loop, LoopDesign):
+        if loop.plant_name is None:
+            raise InputError("loop", "this design does not record its plant's name: sweep "
+                                     "LoopSpec.from_design(design, plant_name=..., "
+                                     "params=...)")
+        loop = LoopSpec.from_design(loop)
     if not isinstance(loop, LoopSpec):
-        raise InputError("loop", f"must be a LoopSpec, got {type(loop).__name__}")
+        raise InputError("loop", f"must be a LoopSpec or a LoopDesign, got "
+                                 f"{type(loop).__name__}")
     ref_sets = _check_reference_sets(default_references(loop) if references is None
                                      else references)
     configs = draw_variants(loop, n_variants, tolerance=tolerance, distribution=distribution,

@@ -130,6 +130,10 @@ class LoopDesign:
     baseline : LoopDesign or None
         The same procedure without the inverse (when asked for).
     warnings : tuple of str
+    plant_name, plant_params : str or None, dict
+        The plant as :func:`hystnarx.plants.make_plant` builds it (name and constructor
+        arguments), when known: what a robustness sweep of the design varies
+        (:meth:`hystnarx.sweep.LoopSpec.from_design`).
     """
 
     structure: str
@@ -147,10 +151,30 @@ class LoopDesign:
     baseline: LoopDesign | None = None
     warnings: tuple[str, ...] = field(default=())
     seed: int = 0
+    plant_name: str | None = None
+    plant_params: dict[str, Any] = field(default_factory=dict)
 
     @property
     def gains(self) -> PIDGains:
         return self.tuning.gains
+
+    @property
+    def pid_limits(self) -> tuple[float, float]:
+        """Limits of the PID's output in the designed loop (output or input units).
+
+        Without the inverse the PID output is the plant input: ``input_range``. In the
+        series loop it is a wanted output: the reachable ``output_range`` widened by 5 % of
+        its span on each side. In the feed-forward loop it corrects the input: ``±`` the
+        input span.
+        """
+        lo, hi = self.input_range
+        if not self.compensated:
+            return (float(lo), float(hi))
+        if self.structure == "series":
+            y_lo, y_hi = self.output_range
+            pad = 0.05 * (y_hi - y_lo)
+            return (float(y_lo - pad), float(y_hi + pad))
+        return (-float(hi - lo), float(hi - lo))
 
     def summary(self) -> dict[str, Any]:
         """The headline numbers (those of ``hystnarx design --json``)."""
