@@ -7,6 +7,7 @@ from a model identified on it; the circuit appears only where its tolerance mode
 import math
 import os
 import threading
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -146,9 +147,10 @@ def test_divergence_is_a_row_not_an_error():
     assert res.summary()["uncompensated"]["diverged_fraction"] == 1.0
 
 
-def test_a_variant_with_an_invalid_parameter_is_reported_and_the_sweep_goes_on(spec,
-                                                                               short_refs):
-    res = _sweep(spec, short_refs, n_variants=6, n_workers=1,
+@pytest.mark.parametrize("n_workers", [1, 2])
+def test_a_variant_with_an_invalid_parameter_is_reported_and_the_sweep_goes_on(
+        spec, short_refs, n_workers):
+    res = _sweep(spec, short_refs, n_variants=6, n_workers=n_workers, chunk_size=2,
                  parameters={"half_width": ("uniform", -0.5, 0.8)})
     bad = [r for r in res.rows if r["half_width"] < 0]
     assert bad, "the seed should draw at least one negative half-width"
@@ -220,6 +222,23 @@ def test_local_cluster_reports_a_raising_variant_and_finishes(spec, short_refs, 
     assert res.failures and all(f["config"]["values"]["half_width"] < 0
                                 for f in res.failures)
     assert sum(r["error"] == "" for r in res.rows) == 6 - len(res.failures)
+
+
+@pytest.fixture(scope="module")
+def feedforward_spec(spec):
+    return replace(spec, structure="feedforward", compensated_limits=(-2.0, 2.0),
+                   reference_rate=0.02)
+
+
+def test_a_feedforward_loop_gives_one_table_on_every_backend(feedforward_spec, short_refs,
+                                                             dask_client):
+    serial = _sweep(feedforward_spec, short_refs, n_workers=1)
+    assert not serial.failures
+    _same_rows(serial, _sweep(feedforward_spec, short_refs, n_workers=2, chunk_size=2))
+    _same_rows(serial, _sweep(feedforward_spec, short_refs, scheduler=dask_client))
+    # and it is another loop than the series one
+    series = _sweep(replace(feedforward_spec, structure="series"), short_refs, n_workers=1)
+    assert series.column("comp_rmse").tolist() != serial.column("comp_rmse").tolist()
 
 
 @pytest.mark.slow
