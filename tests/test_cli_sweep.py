@@ -45,3 +45,32 @@ def test_sweep_tolerance_on_a_zoo_plant_is_refused(gains, capsys):
     code = main(["sweep", "--plant", "backlash", "--gains", str(gains), "--n", "2",
                  "--tolerance", "0.05"])
     assert code == 2 and "tolerance" in capsys.readouterr().err
+
+
+def test_sweep_feedforward_structure(tmp_path, gains, capsys):
+    import hystnarx as hx
+    from hystnarx.plants import make_plant
+    from hystnarx.signals import filtered_noise
+
+    plant = make_plant("backlash")
+    u = filtered_noise(3000, fs=plant.fs, cutoff=4, rms=2.0, seed=1)
+    model = hx.identify(u, plant.simulate(u), degree=1, y_lags=1, x_lags=1,
+                        sign_signals=("dx",), criterion="bic")
+    model.save(tmp_path / "m.json")
+    runs = {}
+    for structure in ("series", "feedforward"):
+        code = main(["sweep", "--plant", "backlash", "--model", str(tmp_path / "m.json"),
+                     "--gains", str(gains), "--n", "2", "--levels", "1,-1", "--workers", "1",
+                     "--structure", structure, "--reference-rate", "0.01", "--json"])
+        out = capsys.readouterr()
+        assert code == 0, out.err
+        runs[structure] = json.loads(out.out)
+        assert runs[structure]["structure"] == structure and not runs[structure]["failures"]
+    q = [runs[s]["summary"]["compensated"]["rmse"]["q50"] for s in runs]
+    assert q[0] != q[1]
+
+
+def test_sweep_bad_reference_rate_is_one_line(gains, capsys):
+    code = main(["sweep", "--plant", "backlash", "--gains", str(gains), "--n", "2",
+                 "--reference-rate", "-1"])
+    assert code == 2 and "--reference-rate" in capsys.readouterr().err

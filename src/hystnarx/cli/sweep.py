@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
 from ..errors import InputError
@@ -21,6 +22,13 @@ def _configure_sweep(p: argparse.ArgumentParser) -> None:
                    help="PID gains of the uncompensated loop (default: --gains)")
     p.add_argument("--no-uncompensated", action="store_true",
                    help="run the compensated loop only")
+    p.add_argument("--structure", choices=("series", "feedforward"), default="series",
+                   help="series: PID -> inverse -> plant (Fig. 5, default); feedforward: "
+                        "u = inverse(r) + PID(r - y)")
+    p.add_argument("--reference-rate", type=float, metavar="PER_SAMPLE",
+                   help="compensated loop: largest reference change per sample the "
+                        "controller sees (a prefilter, as 'hystnarx design' tunes it; "
+                        "default none)")
     p.add_argument("--n", type=int, default=100, help="number of plant variants (100)")
     p.add_argument("--tolerance", type=float, metavar="FRACTION",
                    help="circuit: every R, L, C within ± this fraction (default 0.05 for the "
@@ -91,7 +99,10 @@ def _run_sweep(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     u_min, u_max = _limits(args)
     spec = LoopSpec(args.plant, model, gains, baseline_gains=baseline, u_min=u_min,
                     u_max=u_max, noise_rms=args.noise_rms,
-                    compare_uncompensated=not args.no_uncompensated)
+                    compare_uncompensated=not args.no_uncompensated,
+                    structure=args.structure,
+                    reference_rate=(math.inf if args.reference_rate is None
+                                    else args.reference_rate))
     tolerance = args.tolerance
     if tolerance is None and args.plant.startswith("circuit:"):
         tolerance = 0.05
@@ -129,7 +140,8 @@ def _run_sweep(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
             ui.say(f"  {m:<14} 5/50/95 %: {text}")
     for f in res.failures[:5]:
         ui.say(f"variant {f['index']} failed: {f['error']} (values {f['config']['values']})")
-    return {"command": "sweep", "plant": args.plant, "n_variants": len(res),
+    return {"command": "sweep", "plant": args.plant, "structure": args.structure,
+            "n_variants": len(res),
             "tolerance": tolerance, "parameters": params, "seed": args.seed,
             "summary": summary,
             "failures": [{"index": f["index"], "error": f["error"],
