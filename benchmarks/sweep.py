@@ -22,7 +22,9 @@ or compile their kernels: the cost a user pays). ``deterministic`` says whether 
 time``, per variant: time not spent computing (pickling, scheduling, and any slowdown from
 sharing a core; the sweep sends variants in chunks), from the slope of the 2-process wall
 time between a 2-variant and the full sweep; ``worker_startup_s`` is the wall time of the
-2-variant sweep (process start, imports, kernel compilation in each fresh worker). The
+2-variant sweep (process start, imports, loading the kernels numba cached on disk — the
+closed loop's included, ``hystnarx._kernelgen`` — in each fresh worker), and
+``first_variant_fresh_worker_s`` the time of a variant inside such a worker. The
 64-worker figure is an **estimate**: ``start-up + variants × (mean variant time +
 overhead) / 64``, with the figures measured here. ``control_*`` is the same 1-vs-2
 comparison for a pure-Python CPU-bound task of ~50 ms, and ``*_task_slowdown_2_workers``
@@ -164,7 +166,7 @@ def main(argv=None) -> int:
     s2, t2 = run_sweep(spec, n, 2)
     say(f"sweep {n} variants, 2 local processes: {t2:.2f} s")
     det = same_table(s1, s2)
-    _, t_small = run_sweep(spec, 2, 2)  # start-up of 2 fresh workers (+ 2 variants)
+    small, t_small = run_sweep(spec, 2, 2)  # start-up of 2 fresh workers (+ 2 variants)
     mean_task = float(np.mean(s1.task_times_s))
     marginal = (t2 - t_small) / (n - 2)  # wall per extra variant on 2 workers (s)
     ov = 1e3 * max(0.0, 2 * marginal - mean_task)
@@ -181,6 +183,7 @@ def main(argv=None) -> int:
         / float(np.median(s1.task_times_s)),
         "task_median_ms": 1e3 * float(np.median(s1.task_times_s)),
         "worker_startup_s": t_small,
+        "first_variant_fresh_worker_s": max(small.task_times_s),
         "per_task_overhead_ms": ov,
         "summary": s1.summary(),
         "n_failed": len(s1.failures),
@@ -189,8 +192,9 @@ def main(argv=None) -> int:
         out[f"estimate_64_workers_{n_est}_variants_s"] = (
             t_small + n_est * (mean_task + ov / 1e3) / 64)
     say(f"speedup 2 vs 1: {t1 / t2:.2f}x; deterministic: {det}; task mean "
-        f"{1e3 * mean_task:.1f} ms; start-up of 2 workers {t_small:.1f} s; overhead "
-        f"{ov:.2f} ms/task")
+        f"{1e3 * mean_task:.1f} ms; start-up of 2 workers {t_small:.1f} s (of which the "
+        f"first variant in a fresh worker {max(small.task_times_s):.2f} s: inverse "
+        f"derivation, kernel cache loads); overhead {ov:.2f} ms/task")
 
     if args.dask:
         try:
