@@ -11,7 +11,10 @@ first-call time is printed apart):
 * median latency of one online :meth:`~hystnarx.closedloop.LoopController.step`
   (compensator + PID) — target ≤ 10 µs;
 * for information, the same batch throughput with the DAQ-wrapped hysteretic circuit as
-  plant (compensator from eq. 13, PI as above).
+  plant (compensator from eq. 13, PI as above);
+* the loop kernel cached on disk (a generated module, ``hystnarx._kernelgen``) against the
+  same template compiled in memory, timed alternately in the same run (ratio, and whether
+  the signals are identical).
 
 The machine is shared: best-of-N is reported, and the ratios to the targets matter.
 
@@ -167,6 +170,50 @@ def circuit_speed(n: int, repeat: int) -> dict:
             "circuit_first_call_s": first_call}
 
 
+def cached_vs_memory(n: int, repeat: int) -> dict:
+    """The loop with its on-disk kernel against the same template compiled in memory.
+
+    The in-memory kernel is how the loop was built before its kernel was cached on disk
+    (``hystnarx._kernelgen``); both are timed alternately, best of ``2 × repeat`` each.
+    """
+    import hystnarx.closedloop as cl
+    from hystnarx._kernelgen import bound_kernel
+
+    model = paper_model()
+    plant = model.as_plant(fs=800.0)
+    comp = InverseCompensator(model, u_min=-10.0, u_max=10.0)
+    r = reference(n)
+    disk = cl._loop_kernel_for
+
+    def memory(plant_step, pid_step, inv_step):
+        return bound_kernel(cl._loop_kernel, cache=False, _plant_step=plant_step,
+                            _pid_step=pid_step, _inv_step=inv_step)
+
+    def run(kernel_for, rr):
+        cl._loop_kernel_for = kernel_for
+        try:
+            return closed_loop(plant, rr, pid=PID(KP, KI, dt=1.0), compensator=comp,
+                               u_min=-10.0, u_max=10.0)
+        finally:
+            cl._loop_kernel_for = disk
+
+    a, b = run(disk, r), run(memory, r)
+    same = bool(np.array_equal(a.y, b.y) and np.array_equal(a.u, b.u))
+    times: dict = {"disk": [], "memory": []}
+    for i in range(2 * repeat):
+        order = (("disk", disk), ("memory", memory)) if i % 2 == 0 else \
+            (("memory", memory), ("disk", disk))
+        for name, k in order:
+            t = time.perf_counter()
+            run(k, r)
+            times[name].append(time.perf_counter() - t)
+    best_disk, best_mem = min(times["disk"]), min(times["memory"])
+    return {"disk_kernel_samples_per_s": n / best_disk,
+            "memory_kernel_samples_per_s": n / best_mem,
+            "disk_vs_memory_speed_ratio": best_mem / best_disk,
+            "disk_vs_memory_same_signals": same}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -180,14 +227,16 @@ def main() -> None:
     res.update(loop_speed(max(args.samples, 1_000_000), args.repeat))
     res.update(online_latency(args.steps))
     res.update(circuit_speed(args.circuit_samples, args.repeat))
+    res.update(cached_vs_memory(max(args.samples, 1_000_000), args.repeat))
     res["loop_target_samples_per_s"] = LOOP_TARGET
     res["online_step_target_us"] = STEP_TARGET_US
     if args.json:
         print(json.dumps(res))
         return
     print(f"plant: {res['plant']}; compensator from the same model; PI {res['pid']}")
-    print(f"first call (compilation): loop {res['loop_first_call_s']:.2f} s, "
-          f"online {res['online_first_call_s']:.2f} s, circuit {res['circuit_first_call_s']:.2f} s")
+    print(f"first call (compilation, or loading numba's cache): loop "
+          f"{res['loop_first_call_s']:.2f} s, online {res['online_first_call_s']:.2f} s, "
+          f"circuit {res['circuit_first_call_s']:.2f} s")
     print(f"closed loop (inverse + PID + eq. 13): {res['loop_samples_per_s']:.3g} samples/s "
           f"on {res['loop_samples']} samples (target ≥ {LOOP_TARGET:.0e}, "
           f"ratio {res['loop_samples_per_s'] / LOOP_TARGET:.2f})")
@@ -200,6 +249,10 @@ def main() -> None:
           f"{res['online_step_latency_us'] / STEP_TARGET_US:.2f})")
     print(f"closed loop with the DAQ-wrapped circuit: {res['circuit_loop_samples_per_s']:.3g} "
           f"samples/s on {res['circuit_loop_samples']} samples (information)")
+    print(f"kernel cached on disk vs the same kernel compiled in memory: "
+          f"{res['disk_kernel_samples_per_s']:.3g} vs {res['memory_kernel_samples_per_s']:.3g} "
+          f"samples/s (ratio {res['disk_vs_memory_speed_ratio']:.3f}; same signals: "
+          f"{res['disk_vs_memory_same_signals']})")
 
 
 if __name__ == "__main__":

@@ -141,3 +141,14 @@ def test_a_fresh_process_loads_the_loop_kernel_instead_of_compiling(tmp_path):
     assert first["misses"] >= 1 and first["hits"] == 0
     assert second["hits"] >= 1 and second["misses"] == 0
     assert first["y"] == second["y"]
+
+
+def test_cache_false_compiles_in_memory_with_the_same_result(tmp_path, monkeypatch,
+                                                             kernel_dir):
+    mod, _ = _step_module(tmp_path, monkeypatch, 2.0)
+    x = np.linspace(-1, 1, 11)
+    memory = bound_kernel(_drive, cache=False, _step=mod.step)
+    assert not kernel_dir.exists() or not list(kernel_dir.glob("*.py"))
+    disk = bound_kernel(_drive, _step=mod.step)
+    assert memory is not disk
+    assert memory(np.array([0.5]), x) == disk(np.array([0.5]), x)

@@ -17,11 +17,11 @@ memory, as before: the same code, compiled once per process.
 
 The module's file name is a hash of its source, of the numba, numpy and Python versions and
 of the size and modification time of every source file of the packages it imports steps
-from (and of the template's), so editing a step's package makes a new module, compiled
-afresh, instead of loading a stale kernel. Generated modules live in ``HYSTNARX_KERNEL_DIR``
-if set, else ``$NUMBA_CACHE_DIR/hystnarx-kernels``, else
-``$XDG_CACHE_HOME/hystnarx/kernels`` (``~/.cache/hystnarx/kernels``); deleting the
-directory is always safe.
+from (and of the template's; hystnarx's are stamped when it is imported), so editing a
+step's package makes a new module, compiled afresh, instead of loading a stale kernel.
+Generated modules live in ``HYSTNARX_KERNEL_DIR`` if set, else
+``$NUMBA_CACHE_DIR/hystnarx-kernels``, else ``$XDG_CACHE_HOME/hystnarx/kernels``
+(``~/.cache/hystnarx/kernels``); deleting the directory is always safe.
 """
 
 from __future__ import annotations
@@ -91,6 +91,11 @@ def _tree_stamp(root: str) -> str:
                     continue
                 h.update(f"{p}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
     return h.hexdigest()
+
+
+# Stamped when the package is imported (a forked worker inherits it): the generated
+# modules match the code this process runs, even if the files change on disk meanwhile.
+_tree_stamp(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _source_stamp(module_name: str) -> str:
@@ -181,8 +186,11 @@ def _generated(template: types.FunctionType, refs: Mapping[str, tuple[str, str]]
     source, modules = made
     h = hashlib.sha256(source.encode())
     h.update(f"{numba.__version__} {np.__version__} {sys.version}".encode())
-    for mod in sorted(set(modules)):
-        h.update(_source_stamp(mod).encode())
+    try:
+        for mod in sorted(set(modules)):
+            h.update(_source_stamp(mod).encode())
+    except OSError:
+        return None
     name = f"{_GENERATED_PREFIX}{template.__name__.strip('_')}_{h.hexdigest()[:20]}"
     if name in sys.modules:
         return getattr(sys.modules[name], template.__name__)
@@ -198,7 +206,7 @@ def _generated(template: types.FunctionType, refs: Mapping[str, tuple[str, str]]
     return getattr(module, template.__name__)
 
 
-def bound_kernel(template: types.FunctionType, **steps: Any) -> Any:
+def bound_kernel(template: types.FunctionType, *, cache: bool = True, **steps: Any) -> Any:
     """``template`` compiled by numba with its placeholder globals bound to ``steps``.
 
     Parameters
@@ -206,6 +214,8 @@ def bound_kernel(template: types.FunctionType, **steps: Any) -> Any:
     template : function
         A module-level, undecorated Python function; its body calls each step through a
         global of its module named like the keyword (a placeholder, e.g. ``None``).
+    cache : bool
+        ``False``: always compile in memory (the reference of ``benchmarks/bench_loop.py``).
     **steps : numba dispatcher
         The compiled functions to bind, by placeholder name.
 
@@ -215,13 +225,13 @@ def bound_kernel(template: types.FunctionType, **steps: Any) -> Any:
         Cached on disk when every step is importable by name (module docstring), else
         compiled in memory on first call. One per (template, steps) and process.
     """
-    key = (template, *sorted((k, id(v)) for k, v in steps.items()))
+    key = (template, bool(cache), *sorted((k, id(v)) for k, v in steps.items()))
     hit = _MEMO.get(key)
     if hit is not None:
         return hit[0]
     refs = {k: _import_path(v) for k, v in steps.items()}
     kernel = None
-    if all(r is not None for r in refs.values()):
+    if cache and all(r is not None for r in refs.values()):
         kernel = _generated(template, refs)
     if kernel is None:
         glb = {**template.__globals__, **steps}
