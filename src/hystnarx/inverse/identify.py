@@ -22,7 +22,13 @@ from numpy.typing import ArrayLike
 from .._validation import as_signal, check_scalar
 from ..errors import InputError
 from ..narx.model import PolynomialNARX
-from ..narx.search import SIGN_SETS, SearchResult, estimate_input_delay, structure_search
+from ..narx.search import (
+    SIGN_SETS,
+    SearchResult,
+    estimate_input_delay,
+    rate_independent_set,
+    structure_search,
+)
 from .invertibility import InvertibilityReport, invertibility, invertibility_accept
 
 __all__ = ["CompensationModel", "identify_for_compensation", "paper_structure_terms"]
@@ -77,6 +83,7 @@ def identify_for_compensation(
     lags: int | Sequence[int] = (1, 2),
     sign_sets: Sequence[Sequence[str]] = SIGN_SETS,
     refine: bool = True,
+    rate_independent: bool = True,
     n_workers: int | None = None,
     scheduler: Any = None,
     seed: int = 0,
@@ -103,6 +110,11 @@ def identify_for_compensation(
         Sign-signal sets (see :func:`~hystnarx.narx.search.structure_search`).
     refine : bool
         Let free-run refined candidates compete.
+    rate_independent : bool
+        Also fit the rate-independent (Duhem-form) structures of
+        :func:`~hystnarx.narx.search.rate_independent_set`, one per ``lags`` × ``lags`` ×
+        ``degrees`` (output lags, input-increment lags, degree of the state monomials), with
+        their coefficient ties.
     n_workers, scheduler, seed, progress
         Passed to :func:`~hystnarx.narx.search.structure_search`.
 
@@ -143,9 +155,17 @@ def identify_for_compensation(
     excitation = np.clip(ua[: min(cut, _CHECK_SAMPLES)], lo, hi)
 
     accept = invertibility_accept((lo, hi), excitation=excitation)
+    term_sets: dict[str, Any] = {"paper eq. 13 structure": paper_structure_terms(delay)}
+    if rate_independent:
+        lag_values = [lags] if isinstance(lags, (int, np.integer)) else list(lags)
+        for ny in lag_values:
+            for nx in lag_values:
+                for deg in degrees:
+                    term_sets[f"rate-indep. y{ny} dx{nx} m{deg}"] = rate_independent_set(
+                        delay, y_lags=ny, x_lags=nx, degree=deg)
     res = structure_search(
         ua, ya, degrees=degrees, y_lags=lags, x_lags=lags, sign_sets=sign_sets,
-        criteria=("aic",), term_sets={"paper eq. 13 structure": paper_structure_terms(delay)},
+        criteria=("aic",), term_sets=term_sets,
         refine=refine, validation_fraction=fraction, input_delay=delay, accept=accept,
         n_workers=n_workers, scheduler=scheduler, seed=seed, progress=progress,
     )

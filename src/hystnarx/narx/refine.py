@@ -307,6 +307,45 @@ class _Problem:
         return self.evaluate(np.ascontiguousarray(theta, dtype=np.float64), True)[1]
 
 
+class _Tied:
+    """The parametrisation θ = offset + T p of :func:`refine_free_run` (identity if T is None)."""
+
+    def __init__(self, basis, offset, theta0: np.ndarray) -> None:
+        nt = theta0.shape[0]
+        if basis is None:
+            if offset is not None:
+                raise InputError("offset", "needs basis")
+            self.T = None
+            self.off = np.zeros(nt)
+            self.p0 = theta0.copy()
+            return
+        T = np.asarray(basis, dtype=np.float64)
+        if T.ndim != 2 or T.shape[0] != nt or T.shape[1] < 1:
+            raise InputError("basis", f"must have shape ({nt}, n_p) with n_p ≥ 1, got {T.shape}")
+        off = np.zeros(nt) if offset is None else np.asarray(offset, dtype=np.float64)
+        if off.shape != (nt,):
+            raise InputError("offset", f"must have shape ({nt},), got {off.shape}")
+        if not (np.all(np.isfinite(T)) and np.all(np.isfinite(off))):
+            raise InputError("basis", "basis and offset must be finite")
+        p0 = np.linalg.lstsq(T, theta0 - off, rcond=None)[0]
+        gap = float(np.max(np.abs(off + T @ p0 - theta0)))
+        if gap > 1e-9 * max(1.0, float(np.max(np.abs(theta0)))):
+            raise InputError("basis", f"the model's coefficients are not offset + basis @ p "
+                                      f"(off by {gap:.3g})")
+        self.T, self.off, self.p0 = T, off, p0
+
+    def theta(self, p: np.ndarray) -> np.ndarray:
+        return p if self.T is None else np.ascontiguousarray(self.off + self.T @ p)
+
+    def fun(self, prob):
+        return lambda p: prob.fun(self.theta(p))
+
+    def jac(self, prob):
+        if self.T is None:
+            return prob.jac
+        return lambda p: prob.jac(self.theta(p)) @ self.T
+
+
 def _rms(e: np.ndarray) -> float:
     return float(np.sqrt(np.mean(e * e)))
 
@@ -339,6 +378,8 @@ def refine_free_run(
     method: str = "lm",
     limit: float | None = None,
     tol: float = 1e-10,
+    basis: ArrayLike | None = None,
+    offset: ArrayLike | None = None,
 ) -> tuple[PolynomialNARX, RefineInfo]:
     """Re-optimise a model's coefficients to minimise its free-run (simulation) error.
 
@@ -387,6 +428,13 @@ def refine_free_run(
         100 × the largest ``|y|`` of the data.
     tol : float
         ``ftol`` and ``xtol`` of the optimiser.
+    basis, offset : array_like, optional
+        A linear parametrisation ``θ = offset + basis @ p`` (``basis`` of shape
+        ``(n_terms, n_p)``, ``offset`` of shape ``(n_terms,)``, default zeros): only ``p``
+        is optimised, so linear constraints between the coefficients hold exactly (e.g.
+        the paired input-increment coefficients of a rate-independent model,
+        :func:`~hystnarx.narx.search.rate_independent_set`). ``model.coefficients`` must
+        lie in that affine space.
 
     Returns
     -------
@@ -421,6 +469,7 @@ def refine_free_run(
     check_choice(initial, "initial", INITIAL)
     base = model.process_model() if model.has_noise_terms else model
     prob = _problem(base, x, y, skip, segments, initial, limit)
+    tied = _Tied(basis, offset, base.coefficients)
     t0 = time.perf_counter()
     theta0 = base.coefficients.copy()
     r0 = prob.fun(theta0)
@@ -429,7 +478,7 @@ def refine_free_run(
     opts = dict(method=method, x_scale="jac", ftol=tol, xtol=tol, max_nfev=max_nfev)
     if method == "lm":
         opts["gtol"] = 1e-12
-    theta_start = theta0
+    theta_start = tied.p0
     diverged_prefix = 0
     if initial_diverged:
         # Continuation: fit the stretch before the divergence, re-simulate the whole data,
@@ -441,14 +490,14 @@ def refine_free_run(
             ]
             short = [_Record(r.x[:s], r.y[:s], r.first) for r, s in zip(prob.recs, stops)]
             sub = _Problem(base, short, initial, prob.limit)
-            sol = _scipy_least_squares(sub.fun, theta_start, jac=sub.jac, **opts)
+            sol = _scipy_least_squares(tied.fun(sub), theta_start, jac=tied.jac(sub), **opts)
             diverged_prefix += sub.diverged
             theta_start = np.asarray(sol.x, dtype=np.float64)
-            prob.fun(theta_start)
+            prob.fun(tied.theta(theta_start))
             if not prob.last_diverged:
                 break
-    sol = _scipy_least_squares(prob.fun, theta_start, jac=prob.jac, **opts)
-    theta = np.asarray(sol.x, dtype=np.float64)
+    sol = _scipy_least_squares(tied.fun(prob), theta_start, jac=tied.jac(prob), **opts)
+    theta = tied.theta(np.asarray(sol.x, dtype=np.float64))
     r1 = prob.fun(theta)
     if prob.last_diverged or not np.all(np.isfinite(theta)):
         raise ConvergenceError(

@@ -67,7 +67,9 @@ __all__ = [
     "SIGN_SETS",
     "SearchCandidate",
     "SearchResult",
+    "TiedTermSet",
     "estimate_input_delay",
+    "rate_independent_set",
     "structure_search",
 ]
 
@@ -202,6 +204,121 @@ def estimate_input_delay(
     return min(delays)
 
 
+# ----------------------------------------------------------------- tied term sets
+
+
+@dataclass(frozen=True)
+class TiedTermSet:
+    """Candidate terms with linearly tied coefficients, ``θ = offset + basis @ p``.
+
+    An explicit term set of :func:`structure_search` (``term_sets={name: TiedTermSet}``):
+    the free parameters ``p`` are fitted by least squares (no term selection) and refined
+    in free run with the same parametrisation
+    (:func:`~hystnarx.narx.refine.refine_free_run` ``basis=``), so the constraints hold
+    exactly in every model of the set.
+
+    Attributes
+    ----------
+    terms : tuple of str
+        The model's terms.
+    basis : tuple of tuple of float
+        ``(n_terms, n_p)`` matrix T, row per term.
+    offset : tuple of float
+        ``(n_terms,)`` fixed part of θ.
+    """
+
+    terms: tuple[str, ...]
+    basis: tuple[tuple[float, ...], ...]
+    offset: tuple[float, ...]
+
+    def basis_array(self) -> np.ndarray:
+        """``basis`` as an array."""
+        return np.array(self.basis, dtype=np.float64)
+
+    def offset_array(self) -> np.ndarray:
+        """``offset`` as an array."""
+        return np.array(self.offset, dtype=np.float64)
+
+
+def _monomials(factors: Sequence[str], degree: int) -> list[str]:
+    out = ["1"]
+    for p in range(1, degree + 1):
+        out += ["*".join(c) for c in itertools.combinations_with_replacement(factors, p)]
+    return out
+
+
+def rate_independent_set(
+    delay: int = 1, *, y_lags: int = 1, x_lags: int = 1, degree: int = 1
+) -> TiedTermSet:
+    """A rate-independent (Duhem-form) NARX structure for a hysteretic single-input plant.
+
+    .. math::
+
+        y_k = y_{k-1} + \\sum_{i=1}^{n_y-1} a_i\\,Δy_{k-i}
+              + \\sum_{j=d}^{d+n_x-1} Δx_{k-j} \\sum_m \\bigl(b_{jm}
+              + c_{jm}\\,\\mathrm{sign}(Δx_{k-j})\\bigr)\\, m(y_{k-1}, x_{k-j-1})
+
+    with Δ the one-sample increment and ``m`` the monomials of degree ≤ ``degree`` in
+    ``y[k-1]`` and ``x1[k-j-1]`` (the state at the start of the increment). It is the
+    discrete form of a Duhem operator ``dy = g(y, x, sign dx) dx`` (Bouc–Wen, Dahl,
+    Coleman–Hodgdon; Visintin 1994, ch. VI) followed by linear dynamics in the output
+    increments: at a held input every output level is an equilibrium (the model has no
+    leak towards a DC gain), and the branch slope after a reversal depends on the state, so
+    minor loops differ from the major loop. Written as a polynomial NARX (eq. 3–4) the
+    increments are pairs of terms with opposite coefficients, ``b (x[k-j]·m − x[k-j-1]·m)``,
+    and the output-lag coefficients sum to 1; the pairing is the tie. Free least-squares
+    coefficients would break it by rounding-size amounts, which turn into a slow spurious
+    leak of the free-run output and a jump at every reversal of the inverse.
+
+    Parameters
+    ----------
+    delay : int
+        Input delay d ≥ 1 (samples).
+    y_lags : int
+        ``n_y``: output lags (``n_y − 1`` increment terms besides ``y[k-1]``).
+    x_lags : int
+        ``n_x``: input-increment lags ``d … d+n_x−1``.
+    degree : int
+        Degree of the state monomials ``m``.
+
+    Returns
+    -------
+    TiedTermSet
+    """
+    d = int(check_scalar(delay, "delay", integer=True, low=1))
+    ny = int(check_scalar(y_lags, "y_lags", integer=True, low=1))
+    nx = int(check_scalar(x_lags, "x_lags", integer=True, low=1))
+    deg = int(check_scalar(degree, "degree", integer=True, nonnegative=True))
+    index: dict[str, int] = {}
+    cols: list[dict[int, float]] = []
+
+    def idx(text: str) -> int:
+        key = str(as_terms([text])[0])
+        return index.setdefault(key, len(index))
+
+    offset_term = idx("y[k-1]")
+    for i in range(1, ny):
+        cols.append({idx(f"y[k-{i}]"): 1.0, idx(f"y[k-{i + 1}]"): -1.0})
+    for j in range(d, d + nx):
+        for m in _monomials(("y[k-1]", f"x1[k-{j + 1}]"), deg):
+            tail = "" if m == "1" else "*" + m
+            for pre in ("", f"sign(dx1[k-{j}])*"):
+                a, b = idx(f"{pre}x1[k-{j}]{tail}"), idx(f"{pre}x1[k-{j + 1}]{tail}")
+                col: dict[int, float] = {}
+                col[a] = col.get(a, 0.0) + 1.0
+                col[b] = col.get(b, 0.0) - 1.0
+                cols.append(col)
+    n = len(index)
+    basis = np.zeros((n, len(cols)))
+    for c, col in enumerate(cols):
+        for r, v in col.items():
+            basis[r, c] += v
+    offset = np.zeros(n)
+    offset[offset_term] = 1.0
+    terms = tuple(sorted(index, key=index.__getitem__))
+    return TiedTermSet(terms, tuple(map(tuple, basis.tolist())), tuple(offset.tolist()))
+
+
 # ----------------------------------------------------------------- candidates
 
 
@@ -229,6 +346,7 @@ class SearchCandidate:
     y_lags: int | None = None
     x_lags: tuple[int, ...] | None = None
     signs: tuple[str, ...] | None = None
+    tied: TiedTermSet | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """The configuration as a JSON-friendly dict (without the term list)."""
@@ -240,6 +358,7 @@ class SearchCandidate:
             "x_lags": None if self.x_lags is None else list(self.x_lags),
             "signs": None if self.signs is None else list(self.signs),
             "n_candidates": len(self.terms),
+            "tied": self.tied is not None,
         }
 
 
@@ -288,6 +407,13 @@ def _grid(
             SearchCandidate(name, tuple(map(str, terms)), crit, deg, ny, xl, tuple(signs))
         )
     for set_name, terms in (term_sets or {}).items():
+        if isinstance(terms, TiedTermSet):
+            early = _drop_early_input_lags(as_terms(terms.terms), delay)
+            if len(early) != len(terms.terms):
+                raise InputError("term_sets", f"tied set {set_name!r} reads the input at a lag "
+                                              f"below the delay {delay}")
+            cands.append(SearchCandidate(f"{set_name} tied", terms.terms, "all", tied=terms))
+            continue
         ts = _drop_early_input_lags(as_terms(terms), delay)
         if not ts:
             raise InputError("term_sets", f"set {set_name!r} has no term at input lags ≥ {delay}")
@@ -320,6 +446,8 @@ def _fit_ls(cand: SearchCandidate, train, n_inputs: int, start: int) -> Polynomi
     # one sample more than the lags: the increment signals sign(Δ·) of a record's first
     # sample are undefined (0), so no row reads them
     psi, target = _stack(probe, train, max(start, probe.start) + 1)
+    if cand.tied is not None:
+        return _fit_tied(cand.tied, terms, psi, target, train, n_inputs)
     if cand.criterion == "all":
         idx = list(range(len(terms)))
     else:
@@ -334,6 +462,21 @@ def _fit_ls(cand: SearchCandidate, train, n_inputs: int, start: int) -> Polynomi
     theta = least_squares(psi[:, idx], target, [str(t) for t in chosen])
     scale = max(float(np.max(np.abs(ya))) for _, ya in train)
     return PolynomialNARX(chosen, theta, n_inputs=n_inputs, metadata={"output_scale": scale})
+
+
+def _fit_tied(tied, terms, psi, target, train, n_inputs) -> PolynomialNARX:
+    """Least squares in the free parameters p of θ = offset + T p."""
+    T, off = tied.basis_array(), tied.offset_array()
+    if psi.shape[0] <= T.shape[1]:
+        raise InputError("y", f"{psi.shape[0]} training samples are too few for "
+                              f"{T.shape[1]} parameters")
+    A = psi @ T
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0
+    p = np.linalg.lstsq(A / scale, target - psi @ off, rcond=None)[0] / scale
+    theta = off + T @ p
+    out_scale = max(float(np.max(np.abs(ya))) for _, ya in train)
+    return PolynomialNARX(terms, theta, n_inputs=n_inputs, metadata={"output_scale": out_scale})
 
 
 def _validate(model: PolynomialNARX, val) -> tuple[float, float, bool]:
@@ -392,8 +535,11 @@ def _search_task(shared: Mapping[str, Any], cand: SearchCandidate, seed: int) ->
     if not opts["refine"]:
         return rows
     xs, ys = [xa for xa, _ in train], [ya for _, ya in train]
+    ropts = dict(opts["refine_options"])
+    if cand.tied is not None:
+        ropts.update(basis=cand.tied.basis_array(), offset=cand.tied.offset_array())
     try:
-        ref_model, _ = refine_free_run(ls_model, xs, ys, **opts["refine_options"])
+        ref_model, _ = refine_free_run(ls_model, xs, ys, **ropts)
     except ConvergenceError:
         rows.append(
             _row(cand, "refined", None, time.perf_counter() - t0, val,
@@ -406,7 +552,7 @@ def _search_task(shared: Mapping[str, Any], cand: SearchCandidate, seed: int) ->
         return rows
     rows.append(_row(cand, "refined", ref_model, time.perf_counter() - t0, val))
     max_terms = opts["prune"]
-    if max_terms is None or ref_model.n_terms <= max_terms:
+    if max_terms is None or ref_model.n_terms <= max_terms or cand.tied is not None:
         return rows
     try:
         pruned, _ = prune_free_run(
@@ -540,7 +686,7 @@ def structure_search(
     x_lags: int | Sequence[int] = (1, 2),
     sign_sets: Sequence[Sequence[str]] = SIGN_SETS,
     criteria: Sequence[str] = ("aic",),
-    term_sets: Mapping[str, Sequence[Term | str]] | None = None,
+    term_sets: Mapping[str, Sequence[Term | str] | TiedTermSet] | None = None,
     term_set_criteria: Sequence[str] | None = None,
     constant: bool = True,
     refine: bool = True,
@@ -586,7 +732,10 @@ def structure_search(
         pruning) and/or ``"all"`` (least squares on every candidate term).
     term_sets : mapping of str to sequence of terms, optional
         Explicit candidate sets searched besides the grid (e.g. physics-motivated
-        regressors); terms reading an input at a lag below the delay are dropped.
+        regressors); terms reading an input at a lag below the delay are dropped. A
+        :class:`TiedTermSet` value (e.g. :func:`rate_independent_set`) is fitted with its
+        coefficient ties (least squares in its free parameters, no term selection, once,
+        whatever the criteria; refined with the same ties, never pruned).
     term_set_criteria : sequence of str, optional
         Criteria for the explicit term sets (default: ``criteria``).
     constant : bool
@@ -673,7 +822,11 @@ def structure_search(
         prune = int(check_scalar(prune, "prune", integer=True, low=1))
     max_delay = int(check_scalar(max_delay, "max_delay", integer=True, nonnegative=True))
     max_candidates = int(check_scalar(max_candidates, "max_candidates", integer=True, low=1))
-    explicit_lag = max((max_lag_of(as_terms(t)) for t in (term_sets or {}).values()), default=0)
+    explicit_lag = max(
+        (max_lag_of(as_terms(t.terms if isinstance(t, TiedTermSet) else t))
+         for t in (term_sets or {}).values()),
+        default=0,
+    )
 
     # the delay is estimated on the training part only
     lead_guess = max(max(ylags), max_delay + max(xlags), explicit_lag, 1)
