@@ -3,6 +3,11 @@ linear inverse, and a steady inverse at constant references (open and closed loo
 
 Same settings for every plant (no plant-specific tuning). The fast versions use a reduced
 grid (identical for all plants); the slow ones the defaults of identify_for_compensation.
+Besides the three zoo plants, a Preisach + first-order-lag plant written for these tests
+(``tests/preisach_plant.py``), which the method was not developed on.
+
+The compensator starts from ``u0 = (r[0] − c)/g`` (the least-squares line through the
+identification data): the input that holds the first reference sample, in input units.
 """
 
 from __future__ import annotations
@@ -17,8 +22,14 @@ from hystnarx.inverse import InverseCompensator, InverseFlag, identify_for_compe
 from hystnarx.plants import DAQ, make_plant
 from hystnarx.signals import filtered_noise, multisine, sine
 
-PLANTS = ("prandtl-ishlinskii", "bouc-wen-actuator", "backlash")
-FAST = {"degrees": (1,), "lags": (2,), "sign_sets": (("dx", "dy"), ("dy",), ("dx",))}
+from preisach_plant import PreisachLag
+
+PLANTS = ("prandtl-ishlinskii", "bouc-wen-actuator", "backlash", "preisach-lag")
+FAST = {"degrees": (1,), "lags": (1, 2), "sign_sets": (("dx", "dy"), ("dy",), ("dx",))}
+
+
+def _plant(name):
+    return PreisachLag() if name == "preisach-lag" else make_plant(name)
 
 
 def _data(plant, duration, seed=1):
@@ -67,9 +78,15 @@ def best_linear_rmse(plant, u_id, y_id, r):
     return min(float(res.fun), cost([g0, c0]))
 
 
-def _compensated_rmse(cm, plant, r):
+def _u0(u_id, y_id, r, lo, hi):
+    """The input that holds ``r[0]`` on the least-squares line through the data."""
+    g, c = np.polyfit(u_id, y_id, 1)
+    return float(np.clip((r[0] - c) / g, lo, hi))
+
+
+def _compensated_rmse(cm, plant, r, u_id, y_id):
     lo, hi = plant.input_range
-    comp = InverseCompensator(cm.model, u_min=lo, u_max=hi, u0=float(np.clip(r[0], lo, hi)))
+    comp = InverseCompensator(cm.model, u_min=lo, u_max=hi, u0=_u0(u_id, y_id, r, lo, hi))
     u = comp.compensate(r)
     assert np.all(np.isfinite(u))
     # a stable inverse: it does not ride the actuator limits
@@ -80,7 +97,7 @@ def _compensated_rmse(cm, plant, r):
 
 
 def _check_plant(name, duration, options, expect_3x):
-    plant = make_plant(name)
+    plant = _plant(name)
     u, y = _data(plant, duration)
     cm = identify_for_compensation(u, y, input_range=plant.input_range, seed=0, n_workers=1,
                                    **options)
@@ -89,7 +106,8 @@ def _check_plant(name, duration, options, expect_3x):
     assert "invertible" in cm.search.table()
     ratios = {}
     for rname, r in _references(plant).items():
-        ratios[rname] = best_linear_rmse(plant, u, y, r) / _compensated_rmse(cm, plant, r)
+        ratios[rname] = best_linear_rmse(plant, u, y, r) / _compensated_rmse(cm, plant, r, u, y)
+    print(name, cm.search.best_["name"], {k: round(v, 2) for k, v in ratios.items()})
     if expect_3x:
         assert min(ratios.values()) >= 3.0, ratios
     return ratios
@@ -99,8 +117,8 @@ _MISSED = pytest.mark.xfail(
     strict=True, reason="measured: the chosen invertible model's inverse does not reach 3x over "
     "the best static linear inverse on this plant (docs/inverse.md, 'Identification for "
     "compensation')")
-CASES = [pytest.param("prandtl-ishlinskii", marks=_MISSED),
-         pytest.param("bouc-wen-actuator", marks=_MISSED), "backlash"]
+CASES = [pytest.param("prandtl-ishlinskii", marks=_MISSED), "bouc-wen-actuator", "backlash",
+         "preisach-lag"]
 
 
 @pytest.mark.parametrize("name", CASES)

@@ -13,7 +13,13 @@ formally when the input enters the model, but it is *usable* only when
    and grow by 2.73× per sample). Otherwise (input multiplied by outputs, signs, or
    raised to powers) the same polynomial is formed from the local gains
    ``b_j(k) = ∂ŷ_k/∂x_i,k−j`` along a simulated trajectory over the range (a frozen-time
-   linearisation) and the largest zero modulus over the trajectory is reported;
+   linearisation) and the largest zero modulus over the trajectory is reported. A model
+   written in input increments (a rate-independent structure,
+   :func:`~hystnarx.narx.search.rate_independent_set`) has ``B(1) = 0``: its inverse sums
+   increments, ``x_k = x_{k−1} + Δy_ref/g``, an integrator driven by the reference's
+   increments, which are bounded; that one zero at ``z = 1`` is factored out (when
+   ``B(1)`` vanishes to rounding at held inputs over the range) and the rest must lie
+   inside the circle;
 2. the **gain it divides by** does not vanish or change sign over the range:
    ``b_L(k) = ∂ŷ_{k+L}/∂x_i,k``, reported as ``min_gain = min_k |b_L(k)|``;
 3. a **sign-consistent input exists**: in the exact mode (``sign_mode="consistent"``) the
@@ -189,6 +195,40 @@ def _evaluate(gm: PolynomialNARX, x: np.ndarray, y: np.ndarray, start: int) -> n
     return vals[start - gm.start:]
 
 
+#: relative size of B(1) at a held input below which the model is in input increments
+_UNIT_ZERO_TOL = 1e-9
+
+
+def _sums_increments(gms, lag_range, x_range, y, start) -> bool:
+    """Whether ``B(1) = Σ_j ∂ŷ/∂x[k-j]`` vanishes at held inputs (any output level).
+
+    True for a model written in input increments: held at any input level, its output
+    does not depend on that level (every output is an equilibrium).
+    """
+    n = start + 8
+    if y.shape[0] < n:
+        return False
+    for level in np.linspace(x_range[0], x_range[1], 5):
+        x = np.full((n, 1), level)
+        b = np.column_stack([
+            _evaluate(gms[j], x, y[:n], start) if j in gms else np.zeros(n - start)
+            for j in lag_range
+        ])
+        if not np.all(np.abs(b.sum(axis=1)) <= _UNIT_ZERO_TOL * np.abs(b).sum(axis=1)):
+            return False
+    return True
+
+
+def _deflate_unit_zero(b: np.ndarray) -> np.ndarray:
+    """``B(z) / (z − 1)`` for each row (coefficients highest power first), remainder dropped."""
+    c = np.empty((b.shape[0], b.shape[1] - 1))
+    acc = np.zeros(b.shape[0])
+    for i in range(b.shape[1] - 1):
+        acc = acc + b[:, i]
+        c[:, i] = acc
+    return c
+
+
 def _zeros_of(b: np.ndarray) -> np.ndarray:
     """Zeros of ``b[0] z^n + … + b[n]`` for each row of ``b`` (shape (K, n+1)), batched."""
     n = b.shape[1] - 1
@@ -337,6 +377,13 @@ def invertibility(
     gains = b[:, 0]
     min_gain = float(np.min(np.abs(gains)))
     sign_change = bool(np.any(gains > 0) and np.any(gains < 0))
+    # a rate-independent model (increments of the input, rate_independent_set) has
+    # B(1) = 0 along the trajectory: its inverse sums input increments, x_k = x_{k-1} + …;
+    # that one integrator is factored out and the rest of B(z) must be stable
+    integrator = b.shape[1] > 1 and _sums_increments(gms, range(L, lags[-1] + 1), (lo, hi),
+                                                     r, start)
+    if integrator:
+        b = _deflate_unit_zero(b)
     if linear:
         zeros = _zeros_of(b[:1])[0]
         zmax = float(np.max(np.abs(zeros), initial=0.0))
@@ -349,6 +396,8 @@ def invertibility(
         zmax = float(mods[worst]) if mods.size else 0.0
     ztext = ", ".join(_fmt_zero(z) for z in zeros) if zeros.size else "none"
     how = "input polynomial" if linear else "input polynomial linearised along a trajectory"
+    if integrator:
+        how += " (one zero at z = 1 factored out: the inverse sums input increments)"
     if zmax >= max_zero_modulus:
         failures.append(
             f"unstable zero dynamics: {how} has zeros {ztext} (|z| = {zmax:.3g} ≥ "
