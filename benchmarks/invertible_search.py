@@ -11,6 +11,7 @@
    defaults, then the open-loop tracking RMSE of a 0.5 Hz sine and a 0.3/0.7/1.3 Hz
    multi-sine over 70 % of the plant's output range, against the best static linear inverse
    ``u = (r − c)/g`` (``g, c`` optimised on that very reference: the strongest such baseline).
+   The compensator starts from the input that holds ``r[0]`` on the least-squares line.
 
 Everything goes through the public API (the search engine is not modified).
 
@@ -113,8 +114,10 @@ def zoo(workers, log):
                "validation_nrmse": cm.search.best_["nrmse"], "ok": cm.report.ok,
                "wall_s": wall}
         for rname, r in references(plant).items():
+            # start from the input that holds r[0] on the least-squares line (input units)
+            g0, c0 = np.polyfit(u, y, 1)
             comp = InverseCompensator(cm.model, u_min=lo, u_max=hi,
-                                      u0=float(np.clip(r[0], lo, hi)))
+                                      u0=float(np.clip((r[0] - c0) / g0, lo, hi)))
             inv = _rmse(plant, comp.compensate(r), r)
             lin = best_linear_rmse(plant, u, y, r)
             row[rname] = {"rmse_inverse": inv, "rmse_linear": lin, "ratio": lin / inv}

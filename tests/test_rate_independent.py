@@ -55,7 +55,7 @@ def _bouc_wen_data(seconds=6.0):
 
 
 def test_refine_free_run_keeps_the_ties():
-    plant, u, y = _bouc_wen_data(3.0)
+    _, u, y = _bouc_wen_data(3.0)
     tied = rate_independent_set(1)
     T, off = tied.basis_array(), tied.offset_array()
     m0 = _model(tied, np.zeros(T.shape[1]) + 1e-3)
