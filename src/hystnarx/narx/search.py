@@ -254,14 +254,14 @@ def rate_independent_set(
 
     .. math::
 
-        y_k = y_{k-1} + \\sum_{i=1}^{n_y-1} a_i\\,Δy_{k-i}
-              + \\sum_{j=d}^{d+n_x-1} Δx_{k-j} \\sum_m \\bigl(b_{jm}
-              + c_{jm}\\,\\mathrm{sign}(Δx_{k-j})\\bigr)\\, m(y_{k-1}, x_{k-j-1})
+        y_k = y_{k-1} + \\sum_{i=1}^{n_y-1} a_i\\,\\Delta y_{k-i}
+              + \\sum_{j=d}^{d+n_x-1} \\Delta x_{k-j} \\sum_m \\bigl(b_{jm}
+              + c_{jm}\\,\\mathrm{sign}(\\Delta x_{k-j})\\bigr)\\, m(y_{k-1}, x_{k-j-1})
 
     with Δ the one-sample increment and ``m`` the monomials of degree ≤ ``degree`` in
     ``y[k-1]`` and ``x1[k-j-1]`` (the state at the start of the increment). It is the
     discrete form of a Duhem operator ``dy = g(y, x, sign dx) dx`` (Bouc–Wen, Dahl,
-    Coleman–Hodgdon; Visintin 1994, ch. VI) followed by linear dynamics in the output
+    Coleman–Hodgdon; A. Visintin, *Differential Models of Hysteresis*, 1994) followed by linear dynamics in the output
     increments: at a held input every output level is an equilibrium (the model has no
     leak towards a DC gain), and the branch slope after a reversal depends on the state, so
     minor loops differ from the major loop. Written as a polynomial NARX (eq. 3–4) the
