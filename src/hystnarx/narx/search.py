@@ -264,11 +264,12 @@ def rate_independent_set(
     Coleman–Hodgdon; A. Visintin, *Differential Models of Hysteresis*, 1994) followed by
     linear dynamics in the output increments: at a held input every output level is an
     equilibrium (the model has no leak towards a DC gain), and the branch slope after a
-    reversal depends on the state, so minor loops differ from the major loop. Written as a polynomial NARX (eq. 3–4) the
-    increments are pairs of terms with opposite coefficients, ``b (x[k-j]·m − x[k-j-1]·m)``,
-    and the output-lag coefficients sum to 1; the pairing is the tie. Free least-squares
-    coefficients would break it by rounding-size amounts, which turn into a slow spurious
-    leak of the free-run output and a jump at every reversal of the inverse.
+    reversal depends on the state, so minor loops differ from the major loop. Written as a
+    polynomial NARX (eq. 3–4) the increments are pairs of terms with opposite coefficients,
+    ``b (x[k-j]·m − x[k-j-1]·m)``, and the output-lag coefficients sum to 1; the pairing is
+    the tie. Free least-squares coefficients would break it by rounding-size amounts, which
+    turn into a slow spurious leak of the free-run output and a jump at every reversal of
+    the inverse.
 
     Parameters
     ----------
