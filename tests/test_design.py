@@ -191,8 +191,9 @@ def _missed(reason):
 ZOO_CASES = [
     pytest.param("prandtl-ishlinskii", "series"),
     pytest.param("backlash", "series"),
-    pytest.param("bouc-wen-actuator", "series", marks=_missed(
-        "the series loop tracks the sine worse than without the inverse")),
+    # met since identify_for_compensation fits rate-independent structures: sine RMSE
+    # 0.204 µm against 0.432 without the inverse, 2.1 % overshoot
+    pytest.param("bouc-wen-actuator", "series"),
     pytest.param("prandtl-ishlinskii", "feedforward", marks=_missed(
         "the reference prefilter slows the sine below the uncompensated loop")),
     pytest.param("bouc-wen-actuator", "feedforward", marks=_missed(
