@@ -3,6 +3,11 @@ linear inverse, and a steady inverse at constant references (open and closed loo
 
 Same settings for every plant (no plant-specific tuning). The fast versions use a reduced
 grid (identical for all plants); the slow ones the defaults of identify_for_compensation.
+Besides the three zoo plants, a Preisach + first-order-lag plant written for these tests
+(``tests/preisach_plant.py``), which the method was not developed on.
+
+The compensator starts from ``u0 = (r[0] − c)/g`` (the least-squares line through the
+identification data): the input that holds the first reference sample, in input units.
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.optimize
+from preisach_plant import PreisachLag
 
 from hystnarx.closedloop import closed_loop
 from hystnarx.control.pid import PID
@@ -17,8 +23,12 @@ from hystnarx.inverse import InverseCompensator, InverseFlag, identify_for_compe
 from hystnarx.plants import DAQ, make_plant
 from hystnarx.signals import filtered_noise, multisine, sine
 
-PLANTS = ("prandtl-ishlinskii", "bouc-wen-actuator", "backlash")
-FAST = {"degrees": (1,), "lags": (2,), "sign_sets": (("dx", "dy"), ("dy",), ("dx",))}
+PLANTS = ("prandtl-ishlinskii", "bouc-wen-actuator", "backlash", "preisach-lag")
+FAST = {"degrees": (1,), "lags": (1, 2), "sign_sets": (("dx", "dy"), ("dy",), ("dx",))}
+
+
+def _plant(name):
+    return PreisachLag() if name == "preisach-lag" else make_plant(name)
 
 
 def _data(plant, duration, seed=1):
@@ -67,9 +77,15 @@ def best_linear_rmse(plant, u_id, y_id, r):
     return min(float(res.fun), cost([g0, c0]))
 
 
-def _compensated_rmse(cm, plant, r):
+def _u0(u_id, y_id, r, lo, hi):
+    """The input that holds ``r[0]`` on the least-squares line through the data."""
+    g, c = np.polyfit(u_id, y_id, 1)
+    return float(np.clip((r[0] - c) / g, lo, hi))
+
+
+def _compensated_rmse(cm, plant, r, u_id, y_id):
     lo, hi = plant.input_range
-    comp = InverseCompensator(cm.model, u_min=lo, u_max=hi, u0=float(np.clip(r[0], lo, hi)))
+    comp = InverseCompensator(cm.model, u_min=lo, u_max=hi, u0=_u0(u_id, y_id, r, lo, hi))
     u = comp.compensate(r)
     assert np.all(np.isfinite(u))
     # a stable inverse: it does not ride the actuator limits
@@ -80,7 +96,7 @@ def _compensated_rmse(cm, plant, r):
 
 
 def _check_plant(name, duration, options, expect_3x):
-    plant = make_plant(name)
+    plant = _plant(name)
     u, y = _data(plant, duration)
     cm = identify_for_compensation(u, y, input_range=plant.input_range, seed=0, n_workers=1,
                                    **options)
@@ -89,21 +105,37 @@ def _check_plant(name, duration, options, expect_3x):
     assert "invertible" in cm.search.table()
     ratios = {}
     for rname, r in _references(plant).items():
-        ratios[rname] = best_linear_rmse(plant, u, y, r) / _compensated_rmse(cm, plant, r)
+        ratios[rname] = best_linear_rmse(plant, u, y, r) / _compensated_rmse(cm, plant, r, u, y)
+    print(name, cm.search.best_["name"], {k: round(v, 2) for k, v in ratios.items()})
     if expect_3x:
         assert min(ratios.values()) >= 3.0, ratios
     return ratios
 
 
-_MISSED = pytest.mark.xfail(
-    strict=True, reason="measured: the chosen invertible model's inverse does not reach 3x over "
-    "the best static linear inverse on this plant (docs/inverse.md, 'Identification for "
-    "compensation')")
-CASES = [pytest.param("prandtl-ishlinskii", marks=_MISSED),
-         pytest.param("bouc-wen-actuator", marks=_MISSED), "backlash"]
+def _missed(figures):
+    return pytest.mark.xfail(
+        strict=True, reason=f"measured {figures}: the chosen invertible model's inverse does not "
+        "reach 3x over the best static linear inverse on both references (docs/inverse.md, "
+        "'Identification for compensation')")
 
 
-@pytest.mark.parametrize("name", CASES)
+# measured ratios (sine / multi-sine) in the comments; 8 s of data and the reduced grid
+FAST_CASES = [
+    pytest.param("prandtl-ishlinskii", marks=_missed("2.5x / 1.2x")),
+    pytest.param("bouc-wen-actuator", marks=_missed("13.2x / 2.98x")),
+    "backlash",  # 16.9x / 9.7x
+    pytest.param("preisach-lag", marks=_missed("3.7x / 1.8x")),
+]
+# 20 s of data and the defaults of identify_for_compensation
+CASES = [
+    pytest.param("prandtl-ishlinskii", marks=_missed("2.0x / 1.0x")),
+    pytest.param("bouc-wen-actuator", marks=_missed("20.2x / 2.90x")),
+    "backlash",  # 8.7x / 6.6x
+    pytest.param("preisach-lag", marks=_missed("3.6x / 1.75x")),
+]
+
+
+@pytest.mark.parametrize("name", FAST_CASES)
 def test_fast_identify_for_compensation_beats_linear_inverse_3x(name):
     _check_plant(name, 8.0, FAST, expect_3x=True)
 
@@ -145,8 +177,9 @@ def test_steady_inverse_at_constant_reference(name):
 
 
 
-@pytest.mark.xfail(strict=True, reason="measured: with an integrating PID the loop hunts "
-                   "(about 30 LSB peak to peak on Prandtl-Ishlinskii) around the dead band "
+@pytest.mark.xfail(strict=True, reason="measured: closed-loop output ripple 2.00 LSB on the "
+                   "Bouc-Wen actuator (three ADC levels); on Prandtl-Ishlinskii the loop has not "
+                   "settled after 3 s (2167 LSB) with the model chosen on the reduced grid "
                    "(docs/inverse.md, 'A steady inverse')")
 @pytest.mark.parametrize("name", ["prandtl-ishlinskii", "bouc-wen-actuator"])
 def test_closed_loop_ripple_at_constant_reference_below_2_lsb(name):
