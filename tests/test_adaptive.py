@@ -196,3 +196,36 @@ def test_online_loop_controller_runs_the_adaptive_compensator():
         u[k] = ctrl.step(r[k], y)
         y = plant.step(u[k])
     assert np.array_equal(u, batch.u)
+
+
+def test_excitation_test_holds_the_estimate_at_a_constant_target():
+    """Conditional updating: with a constant target the estimator stops after
+    ``excitation_window`` samples (flag UNEXCITED, θ̂ kept), although the prediction
+    errors of a mismatched model are large; with ``excitation=0`` it keeps updating."""
+    true = hx.PolynomialNARX(TWO.terms, [0.7, 0.26, 0.06, -0.08])
+    plant = true.as_plant(fs=100.0)
+    r = np.concatenate([0.4 * sine(fs=100.0, duration=4.0, frequency=0.5), np.full(600, 0.3)])
+    kw = {"output_source": "reference", "u_min": -5.0, "u_max": 5.0, "forgetting": 0.99}
+    runs = {}
+    for exc in (0.0, 1e-3):
+        comp = AdaptiveInverseCompensator(TWO, excitation=exc, excitation_window=3, **kw)
+        runs[exc] = adaptive_closed_loop(plant, r, pid=loop_pid(100.0), compensator=comp,
+                                         lookahead=1, noise_rms=1e-4, seed=2)
+    on = runs[1e-3]
+    hold = slice(400 + 200, None)  # the target has settled 2 s after the stop
+    quiet = np.ptp(on.v[hold]) < 1e-3
+    assert quiet
+    assert np.all(on.flags[hold] & AdaptiveFlag.UNEXCITED)
+    assert np.ptp(on.parameters[hold], axis=0).max() == 0.0
+    # moving: updates, except for a few samples at the crests of the sine
+    assert np.mean(on.flags[10:380] & AdaptiveFlag.UNEXCITED > 0) < 0.1
+    assert not np.any(runs[0.0].flags & AdaptiveFlag.UNEXCITED)
+    comp = AdaptiveInverseCompensator(TWO, excitation=1e-3, excitation_window=3, **kw)
+    comp.reset(0.0)
+    for _ in range(10):
+        comp.step(0.3, y=0.0)
+    assert comp.counters_["unexcited"] == 10 - 3 and comp.last_flag_ & AdaptiveFlag.UNEXCITED
+    with pytest.raises(InputError, match="excitation"):
+        AdaptiveInverseCompensator(TWO, excitation=-1.0)
+    with pytest.raises(InputError, match="excitation_window"):
+        AdaptiveInverseCompensator(TWO, excitation=0.1, excitation_window=0)

@@ -96,35 +96,45 @@ def test_bad_scenario_arguments():
     assert default_drift().scales(100.0) == pytest.approx((1.32, 0.72))
 
 
-def _abrupt_hold_gain_change(plant_name, seed, *, trace_max_bound=True, hold_s=60.0):
+#: A plant without a drift scenario, for the hold tests only (no setting was chosen on it):
+#: the Bouc–Wen actuator with a 10 Hz well-damped mount so that 100 Hz can sample it; a
+#: second-order lag driven by a hysteresis, so the structure of the Prandtl–Ishlinskii
+#: scenario.
+_EXTRA_PLANTS = {"bouc-wen-actuator": (SCENARIO_PLANTS["prandtl-ishlinskii"],
+                                       {"omega_n": 2 * np.pi * 10.0, "zeta": 0.7})}
+
+
+def _abrupt_hold_gain_change(plant_name, seed, *, trace_max_bound=True, hold_s=60.0,
+                             robust=True):
     """A 0.4 Hz sine for 5 s that stops at full slope, then a constant reference for
     ``hold_s`` with 5 mV measurement noise; returns the largest relative change of the
     adaptive law's input gain over the hold, and the run. Seeded: forgetting in
     [0.98, 0.998]."""
     from hystnarx.adaptive_scenarios import (
         adaptive_closed_loop,
+        adaptive_settings,
         identification_data,
         identify_plant_model,
         loop_pid,
     )
     from hystnarx.inverse.adaptive import AdaptiveInverseCompensator
-    from hystnarx.narx.online import steady_state_covariance
 
-    spec = SCENARIO_PLANTS[plant_name]
-    plant = make_plant(plant_name, fs=spec.fs)
+    spec, kwargs = _EXTRA_PLANTS.get(plant_name, (SCENARIO_PLANTS.get(plant_name), {}))
+    plant = make_plant(plant_name, fs=spec.fs, **kwargs)
     model = identify_plant_model(plant, spec.terms, seed=1)
     u, y = identification_data(plant, seed=1)
     lam = np.random.default_rng(seed).uniform(0.98, 0.998)
-    p_ss = steady_state_covariance(model, u, y, forgetting=lam, adapt="input")
-    bound = float(np.trace(p_ss))
+    opts = adaptive_settings(model, u, y, fs=spec.fs, memory_s=1.0 / ((1.0 - lam) * spec.fs))
+    if not robust:
+        opts.update(excitation=0.0, prefilter=None)
+    if not trace_max_bound:
+        opts["trace_max"] = 1e300
     lo, hi = plant.output_range
     t = np.arange(round(5.0 * spec.fs)) / spec.fs
     move = 0.5 * (lo + hi) + 0.3 * (hi - lo) * np.sin(2 * np.pi * 0.4 * t)
     r = np.concatenate([move, np.full(round(hold_s * spec.fs), move[-1])])
     comp = AdaptiveInverseCompensator(
-        model, output_source="reference", u_min=plant.u_min, u_max=plant.u_max,
-        forgetting=lam, adapt="input", trace_max=bound if trace_max_bound else 1e300,
-        p0=bound / p_ss.shape[0])
+        model, output_source="reference", u_min=plant.u_min, u_max=plant.u_max, **opts)
     res = adaptive_closed_loop(plant, r, pid=loop_pid(spec.fs), compensator=comp,
                                noise_rms=0.005, seed=seed, u_min=plant.u_min,
                                u_max=plant.u_max, lookahead=comp.lead)

@@ -232,3 +232,20 @@ def test_no_windup_during_a_long_hold_over_seeds(adapt):
         assert traces[0] <= bound / lam * (1 + 1e-9), (seed, traces)
         assert traces[1] > 1e3 * bound, (seed, traces)
         assert jumps[0] < 5e-3 and jumps[0] * 10 <= jumps[1], (seed, jumps)
+
+
+def test_prefilter_keeps_an_exact_model_exact():
+    """Data filtering: ȳ = ψ̄ᵀθ holds for an exact model, so RLS on filtered data still
+    recovers eq. 13 within 1e-6 (noise free, λ = 1), and the returned errors are the
+    unfiltered ones (update equals fit)."""
+    true = hx.paper_model()
+    x, y = _eq13_data(5.0)
+    rls = OnlineNARX(_zeros_like(true), forgetting=1.0, p0=1e8, prefilter=0.05).fit(x, y)
+    assert np.max(np.abs(rls.coefficients_ - true.coefficients)) < 1e-6
+    b = OnlineNARX(true, forgetting=0.99, prefilter=0.05)
+    errs = np.array([b.update(x[k], y[k]) for k in range(x.size)])
+    assert np.max(np.abs(errs)) < 1e-9  # started at the truth: nothing to learn
+    assert np.max(np.abs(b.coefficients_ - true.coefficients)) < 1e-9
+    for bad in (0.5, -0.1):
+        with pytest.raises(InputError, match="prefilter"):
+            OnlineNARX(true, prefilter=bad)

@@ -38,17 +38,19 @@ from .inverse import InverseCompensator
 from .inverse.adaptive import AdaptiveInverseCompensator
 from .narx.identification import identify
 from .narx.model import PolynomialNARX
-from .narx.online import steady_state_covariance
+from .narx.online import one_step_rms, steady_state_covariance
 from .narx.refine import refine_free_run
 from .plants import Drift, make_plant
 from .plants.base import Plant
 from .signals import filtered_noise
 
 __all__ = [
+    "IDENTIFICATION_BAND_HZ",
     "SCENARIO_PLANTS",
     "AdaptiveLoopResult",
     "DriftScenarioResult",
     "adaptive_closed_loop",
+    "adaptive_settings",
     "default_drift",
     "drift_reference",
     "identification_data",
@@ -265,13 +267,17 @@ def drift_reference(plant: Plant, *, duration: float, frequency: float = 0.5,
     return c + a * np.sin(theta)
 
 
+#: Band (Hz) of the identification excitation (:func:`identification_data`).
+IDENTIFICATION_BAND_HZ = 6.0
+
+
 def identification_data(plant: Plant, *, seed: int = 1, duration: float = 60.0,
                         rms_fraction: float = 0.4) -> tuple[np.ndarray, np.ndarray]:
     """6 Hz filtered noise of RMS ``rms_fraction`` × half the input range (centred, clipped
     to ``[u_min, u_max]``) and the plant's response: ``(u, y)``."""
     lo, hi = plant.u_min, plant.u_max
     u = filtered_noise(fs=plant.fs, duration=duration, rms=rms_fraction * 0.5 * (hi - lo),
-                       mean=0.5 * (hi + lo), seed=seed)
+                       mean=0.5 * (hi + lo), seed=seed, cutoff=IDENTIFICATION_BAND_HZ)
     u = np.clip(u, lo, hi)
     return u, plant.simulate(u)
 
@@ -283,6 +289,32 @@ def identify_plant_model(plant: Plant, terms: tuple[str, ...] | list[str], *, se
     model = identify(u, y, terms=list(terms), selection="none")
     refined, _ = refine_free_run(model, u, y, max_nfev=100)
     return refined
+
+
+def adaptive_settings(model: PolynomialNARX, u: ArrayLike, y: ArrayLike, *, fs: float,
+                      memory_s: float = 1.0, band_hz: float = IDENTIFICATION_BAND_HZ
+                      ) -> dict[str, Any]:
+    """Settings of :class:`AdaptiveInverseCompensator` derived from the identification
+    record ``(u, y)`` of ``model`` (none from the plant or the test references).
+
+    * ``forgetting = 1 − 1/(memory_s · fs)``; ``adapt="input"``;
+    * covariance bound ``trace_max = trace((1 − λ) R⁻¹)``
+      (:func:`~hystnarx.narx.online.steady_state_covariance`), ``p0 = trace_max / n``;
+    * robust adaptation (docs/adaptive.md): the data filter at the band the model was
+      identified in (``prefilter = band_hz / fs``; the excitation of
+      :func:`identification_data` is noise low-passed at 6 Hz), and the excitation test at
+      the model's one-step residual RMS on the record
+      (:func:`~hystnarx.narx.online.one_step_rms`).
+    """
+    fs = check_scalar(fs, "fs", positive=True)
+    memory_s = check_scalar(memory_s, "memory_s", positive=True)
+    band_hz = check_scalar(band_hz, "band_hz", positive=True)
+    lam = 1.0 - 1.0 / (memory_s * fs)
+    p_ss = steady_state_covariance(model, u, y, forgetting=lam, adapt="input")
+    bound = float(np.trace(p_ss))
+    return {"forgetting": lam, "adapt": "input", "trace_max": bound,
+            "p0": bound / p_ss.shape[0], "excitation": one_step_rms(model, u, y),
+            "prefilter": band_hz / fs}
 
 
 def loop_pid(fs: float, *, kp: float = 0.3, ki_per_sample: float = 0.1) -> PID:
@@ -388,10 +420,9 @@ def run_drift_scenario(
         Seed of the loops' measurement noise (the identification excitations use seeds
         1 and 2).
     memory_s : float
-        RLS memory in seconds: ``forgetting = 1 − 1/(memory_s · fs)``. The covariance bound
-        is the steady-state covariance under the identification excitation,
-        ``trace_max = trace((1 − λ) R⁻¹)`` (:func:`~hystnarx.narx.online.steady_state_covariance`),
-        and ``p0 = trace_max / n``.
+        RLS memory in seconds: ``forgetting = 1 − 1/(memory_s · fs)``. The other settings
+        come from the identification record (:func:`adaptive_settings`): covariance bound,
+        ``p0``, data filter and excitation test.
     record_every : int
         θ is recorded every that many samples.
     adaptive_options : dict, optional
@@ -432,12 +463,9 @@ def run_drift_scenario(
     drifting = make_plant(plant, fs=fs, drift=drift)
     r = drift_reference(drifting, duration=duration, **(reference_options or {}))
     limits = {"u_min": drifting.u_min, "u_max": drifting.u_max}
-    lam = 1.0 - 1.0 / (memory_s * fs)
     u_id, y_id = identification_data(nominal, seed=1)
-    p_ss = steady_state_covariance(m0, u_id, y_id, forgetting=lam, adapt="input")
-    bound = float(np.trace(p_ss))
-    opts = {"forgetting": lam, "adapt": "input", "trace_max": bound,
-            "p0": bound / p_ss.shape[0], **(adaptive_options or {})}
+    opts = {**adaptive_settings(m0, u_id, y_id, fs=fs, memory_s=memory_s),
+            **(adaptive_options or {})}
     comps = {
         "fixed": InverseCompensator(m0, output_source="reference", **limits),
         "adaptive": AdaptiveInverseCompensator(m0, output_source="reference", **limits,

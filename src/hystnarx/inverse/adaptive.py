@@ -4,8 +4,11 @@
 :func:`adaptive_step`):
 
 1. recursive least squares (:mod:`hystnarx.narx.online`, Bierman UD form, forgetting with a
-   covariance bound) on the pair (previous input ``u_{k−1}``, measured ``y_k``): the model's
-   coefficients θ̂_k for its fixed structure;
+   covariance bound, optional data filtering) on the pair (previous input ``u_{k−1}``,
+   measured ``y_k``): the model's coefficients θ̂_k for its fixed structure — only while the
+   law's target is exciting (**excitation test**, conditional updating: once the target
+   ``r_{k+L}`` has stayed within ±``excitation`` of an anchor for ``excitation_window``
+   samples, θ̂ and P are held; Åström & Wittenmark 1995, §11.2);
 2. the safeguards, which turn θ̂_k into the parameters θ_k the law uses:
 
    * **freeze** — when the input gain estimate ``σ θ̂_g`` (``θ_g`` the coefficient of
@@ -33,7 +36,9 @@ holds the :class:`~hystnarx.inverse.InverseFlag` bits of the law and the
 References: L. Ljung and T. Söderström, *Theory and Practice of Recursive Identification*,
 MIT Press, 1983; G. J. Bierman, *Factorization Methods for Discrete Sequential Estimation*,
 Academic Press, 1977; G. C. Goodwin and K. S. Sin, *Adaptive Filtering, Prediction and
-Control*, Prentice-Hall, 1984 (parameter projection, covariance resetting).
+Control*, Prentice-Hall, 1984 (parameter projection, covariance resetting); K. J. Åström and
+B. Wittenmark, *Adaptive Control*, 2nd ed., Addison-Wesley, 1995 (§11.2: conditional
+updating, data filtering).
 """
 
 from __future__ import annotations
@@ -89,15 +94,19 @@ class AdaptiveFlag(enum.IntFlag):
     """θ̂ was projected (gain raised to ``gain_min`` or input-polynomial zeros pulled in)."""
     RESET = 32
     """The estimator was reset to the last accepted θ with ``P = p0 I``."""
+    UNEXCITED = 64
+    """Excitation test: the law's target had stayed within ±``excitation`` for
+    ``excitation_window`` samples, so RLS did not update (θ̂ and P kept)."""
 
 
 # parameter header (float64); followed by the tail term indices, then the RLS parameters
 (A_ORP, A_NRP, A_NRS, A_OLP, A_NLP, A_OLS, A_NLS, A_OAD, A_OTH, A_OCF, A_NT, A_GAIN,
- A_SIGN, A_GMIN, A_FREEZE, A_RMAX, A_RESET, A_P0, A_LFLAG, A_NTAIL) = range(20)
-A_HEAD = 20
-# adaptive scalars in the state: status, frozen run length, resets, projections
-AD_FLAG, AD_FROZEN, AD_RESETS, AD_PROJ = range(4)
-AD_SIZE = 4
+ A_SIGN, A_GMIN, A_FREEZE, A_RMAX, A_RESET, A_P0, A_LFLAG, A_NTAIL, A_EXC, A_EXCW) = range(22)
+A_HEAD = 22
+# adaptive scalars in the state: status, frozen run length, resets, projections; the
+# excitation test's anchor (target value), quiet run length and unexcited samples
+AD_FLAG, AD_FROZEN, AD_RESETS, AD_PROJ, AD_ANCHOR, AD_QUIET, AD_UNEXC = range(7)
+AD_SIZE = 7
 
 
 @njit(cache=True)
@@ -130,6 +139,22 @@ def _max_root_modulus(b, o, g, params, ntail):  # pragma: no cover - compiled
     return rho
 
 
+@njit(cache=True, inline="always")
+def _excited(params, state, o_ad, r_next):  # pragma: no cover - compiled
+    """Excitation test (conditional updating): False once the law's target has stayed
+    within ±``excitation`` of an anchor for ``excitation_window`` samples; the anchor moves
+    to the target whenever it leaves that band. Always True with ``excitation = 0``."""
+    thr = params[A_EXC]
+    if not thr > 0.0:
+        return True
+    if abs(r_next - state[o_ad + AD_ANCHOR]) > thr:
+        state[o_ad + AD_ANCHOR] = r_next
+        state[o_ad + AD_QUIET] = 0.0
+    else:
+        state[o_ad + AD_QUIET] += 1.0
+    return state[o_ad + AD_QUIET] < params[A_EXCW]
+
+
 @njit(cache=True)
 def adaptive_step(params, state, r_next, y):  # pragma: no cover - compiled
     """One sample: RLS update with (``u_{k−1}``, ``y_k``), safeguards, inverse law with θ_k.
@@ -151,9 +176,13 @@ def adaptive_step(params, state, r_next, y):  # pragma: no cover - compiled
     g = int(params[A_GAIN])
     s0 = params[A_SIGN]
 
-    rls_observe(rp, rs, y)
-    rls_update(rp, rs)
     flag = 0
+    rls_observe(rp, rs, y)
+    if _excited(params, state, o_ad, r_next):
+        rls_update(rp, rs)
+    else:
+        flag |= 64
+        state[o_ad + AD_UNEXC] += 1.0
     if s0 * rs[o_th + g] < params[A_FREEZE]:
         flag |= 8
         state[o_ad + AD_FROZEN] += 1.0
@@ -244,6 +273,9 @@ class AdaptiveInverseCompensator:
         reset).
     trace_max : float, optional
         RLS covariance bound (default ``n_terms · p0``; see :mod:`hystnarx.narx.online`).
+    prefilter : float, optional
+        RLS data filter cutoff in cycles per sample (see
+        :class:`~hystnarx.narx.online.OnlineNARX`); default None (off).
     dead_zone : float
         No RLS update when the a-priori error is within ±``dead_zone`` (output units).
     gain_min : float, optional
@@ -260,6 +292,17 @@ class AdaptiveInverseCompensator:
     reset_error, reset_holdoff
         Automatic covariance resetting on a large prediction error, as for
         :class:`~hystnarx.narx.online.OnlineNARX` (off by default).
+    excitation : float
+        Excitation test (conditional updating, docs/adaptive.md): RLS updates only while the
+        law's target ``r_{k+L}`` has left a band of ±``excitation`` (output units) around
+        its last anchor within the last ``excitation_window`` samples; at a constant
+        reference the estimate and ``P`` are held (flag ``UNEXCITED``). 0 (default): off.
+        A data-derived value is the model's one-step residual RMS on its identification
+        record (:func:`~hystnarx.narx.online.one_step_rms`), what
+        :func:`~hystnarx.adaptive_scenarios.run_drift_scenario` uses.
+    excitation_window : int, optional
+        Quiet samples after which the test stops the update (≥ 1; default
+        ``model.start + 1``, the regressors' window).
 
     Attributes
     ----------
@@ -296,6 +339,9 @@ class AdaptiveInverseCompensator:
         adapt: Any = "all",
         reset_error: float = math.inf,
         reset_holdoff: int | None = None,
+        excitation: float = 0.0,
+        excitation_window: int | None = None,
+        prefilter: float | None = None,
     ) -> None:
         model = check_structure(model)
         if model.n_inputs != 1:
@@ -341,9 +387,15 @@ class AdaptiveInverseCompensator:
         self.reset_after = int(check_scalar(reset_after, "reset_after", integer=True, low=1))
         self.reset_error = check_reset_error(reset_error)
         self.reset_holdoff = default_holdoff(reset_holdoff, self.forgetting)
+        self.excitation = check_scalar(excitation, "excitation", nonnegative=True)
+        self.excitation_window = (
+            model.start + 1 if excitation_window is None
+            else int(check_scalar(excitation_window, "excitation_window", integer=True, low=1)))
         self._rls_params = rls_params(model, self.forgetting, self.trace_max, self.dead_zone,
                                       self.adapted_, reset_error=self.reset_error,
-                                      reset_holdoff=self.reset_holdoff, p0=self.p0)
+                                      reset_holdoff=self.reset_holdoff, p0=self.p0,
+                                      prefilter=prefilter)
+        self.prefilter = prefilter
         self._rls_offsets = state_offsets(model.n_terms, model.start + 1, n_signal_rows(1), n)
         self.last_flag_ = AdaptiveFlag.OK
         self.reset()
@@ -375,7 +427,9 @@ class AdaptiveInverseCompensator:
         o_lp = rs.size
         o_ls = o_lp + lp.size
         o_ad = o_ls + ls.size
-        self._state = np.concatenate([rs, lp, ls, np.zeros(AD_SIZE)])
+        ad = np.zeros(AD_SIZE)
+        ad[AD_ANCHOR] = math.inf  # the first target always moves the anchor
+        self._state = np.concatenate([rs, lp, ls, ad])
         head = np.zeros(A_HEAD)
         tail = np.asarray(self.tail_indices_, dtype=np.float64)
         head[A_ORP] = A_HEAD + tail.size
@@ -396,6 +450,8 @@ class AdaptiveInverseCompensator:
         head[A_P0] = self.p0
         head[A_LFLAG] = law.flag_index
         head[A_NTAIL] = tail.size
+        head[A_EXC] = self.excitation
+        head[A_EXCW] = self.excitation_window
         self._params = np.concatenate([head, tail, self._rls_params])
         self._o_cf = o_lp + o_cf
         self.last_flag_ = AdaptiveFlag.OK
@@ -435,11 +491,13 @@ class AdaptiveInverseCompensator:
 
     @property
     def counters_(self) -> dict[str, int]:
-        """Frozen samples in a row now, estimator resets and projected samples so far."""
+        """Frozen samples in a row now; estimator resets, projected samples and samples
+        without an RLS update by the excitation test so far."""
         o = int(self._params[A_OAD])
         return {"frozen_run": int(self._state[o + AD_FROZEN]),
                 "resets": int(self._state[o + AD_RESETS]),
-                "projected": int(self._state[o + AD_PROJ])}
+                "projected": int(self._state[o + AD_PROJ]),
+                "unexcited": int(self._state[o + AD_UNEXC])}
 
     def model(self) -> PolynomialNARX:
         """Snapshot of the model the law uses now (θ after the safeguards)."""

@@ -32,6 +32,11 @@ wind-up, after which the next excitation throws the estimate about. Two guards:
 * dead zone: no update at all (neither the estimate nor ``P``) when ``|e_k| ≤ dead_zone``,
   so data that carry no information beyond the noise level do not move anything.
 
+Data filtering (``prefilter``): ``y_k`` and ψ_k pass through the same low-pass filter
+before the update (Åström & Wittenmark 1995, §11.2; Ljung 1999, §14.4), so input content
+outside the band the model was identified in — where its structural error lives — does not
+move the estimate.
+
 Timing: ``update(u_k, y_k)`` takes the samples of the input and output *at the same
 index* ``k``, as ``identify(x, y)`` does; ``y_k`` is then predicted from the history
 (samples before ``k``, and ``x_k`` only for lag-0 input terms). The first ``model.start``
@@ -74,6 +79,7 @@ __all__ = [
     "check_reset_error",
     "check_structure",
     "default_holdoff",
+    "one_step_rms",
     "rls_fit_kernel",
     "rls_observe",
     "rls_reset_covariance",
@@ -84,14 +90,14 @@ __all__ = [
 
 # ------------------------------------------------------------------ parameter vector
 # [m, rows, W, n_terms, n_factors, start, forgetting, trace_max, dead_zone, n_adapted,
-#  offset of the adapted indices, reset threshold, reset hold-off, p0]
+#  offset of the adapted indices, reset threshold, reset hold-off, p0, prefilter pole]
 #  + packed terms + adapted term indices (n_adapted)
 (R_M, R_ROWS, R_W, R_NT, R_NF, R_START, R_LAM, R_TRMAX, R_DZ, R_NA, R_OIDX, R_RTHR, R_RHOLD,
- R_P0) = range(14)
-R_HEAD = 14
+ R_P0, R_PF) = range(15)
+R_HEAD = 15
 # ------------------------------------------------------------------ state vector
 # [history W × rows][k, last e, updates, forgetting-off count][θ (n)][U (a×a)][D (a)][ψ (n)]
-# [ψ_a][f][g][L] (a each): n terms, a of them adapted
+# [ψ_a][f][g][L] (a each)[prefilter: 2 stages × (ψ (n), y)]: n terms, a of them adapted
 S_K, S_E, S_UPD, S_HELD, S_LASTRESET, S_NRESET = range(6)
 N_SCALARS = 6
 
@@ -107,7 +113,8 @@ def state_offsets(n_terms: int, width: int, rows: int, n_adapted: int | None = N
     o["D"] = o["U"] + a * a
     o["psi"] = o["D"] + a
     o["psi_a"] = o["psi"] + n_terms
-    o["size"] = o["psi_a"] + 4 * a
+    o["filter"] = o["psi_a"] + 4 * a
+    o["size"] = o["filter"] + 2 * (n_terms + 1)
     return o
 
 
@@ -250,11 +257,19 @@ def rls_update(params, state):  # pragma: no cover - compiled
         pred += p * state[o_th + t]
     e = state[c * rows + OUTPUT_ROW] - pred
     state[o_sc + S_E] = e
+    alpha = params[R_PF]
+    ef = e
+    if alpha > 0.0:
+        ef = _prefilter(state, o_psi, o_a + 4 * na, o_th, nt, c * rows + OUTPUT_ROW, alpha,
+                        k == start)
     if dz > 0.0 and not (abs(e) > dz):
         return e
+    o_src = o_psi if alpha <= 0.0 else o_a + 4 * na + nt + 1
     for j in range(na):
-        state[o_a + j] = state[o_psi + int(params[o_idx + j])]
-    if abs(e) > params[R_RTHR] and k - state[o_sc + S_LASTRESET] >= params[R_RHOLD]:
+        state[o_a + j] = state[o_src + int(params[o_idx + j])]
+    e_raw = e
+    e = ef
+    if abs(e_raw) > params[R_RTHR] and k - state[o_sc + S_LASTRESET] >= params[R_RHOLD]:
         _reset_ud(state, o_u, o_d, na, params[R_P0])  # a change detected: P ← p0 I
         state[o_sc + S_LASTRESET] = k
         state[o_sc + S_NRESET] += 1.0
@@ -267,7 +282,28 @@ def rls_update(params, state):  # pragma: no cover - compiled
     for j in range(na):
         state[o_th + int(params[o_idx + j])] += state[o_l + j] / beta * e
     state[o_sc + S_UPD] += 1.0
-    return e
+    return e_raw
+
+
+@njit(cache=True, inline="always")
+def _prefilter(state, o_psi, o_f, o_th, nt, o_y, alpha, first):  # pragma: no cover
+    """Data filtering: ψ_k and y_k through two first-order low-pass stages of pole
+    ``alpha`` (started at the first values); returns the filtered error ȳ − ψ̄ᵀθ̂.
+    Stage 1 at ``o_f`` (ψ̄ then ȳ), stage 2 after it (nt + 1 each)."""
+    b = 1.0 - alpha
+    o2 = o_f + nt + 1
+    pred = 0.0
+    for t in range(nt + 1):
+        w = state[o_psi + t] if t < nt else state[o_y]
+        if first:
+            state[o_f + t] = w
+            state[o2 + t] = w
+        else:
+            state[o_f + t] = alpha * state[o_f + t] + b * w
+            state[o2 + t] = alpha * state[o2 + t] + b * state[o_f + t]
+        if t < nt:
+            pred += state[o2 + t] * state[o_th + t]
+    return state[o2 + nt] - pred
 
 
 @njit(cache=True, inline="always")
@@ -308,6 +344,7 @@ def rls_params(
     reset_error: float = math.inf,
     reset_holdoff: int = 0,
     p0: float = 1.0,
+    prefilter: float = 0.0,
 ) -> np.ndarray:
     """The RLS parameter vector of ``model``'s structure (header, packed terms, adapted)."""
     low = model.lowered()
@@ -328,6 +365,7 @@ def rls_params(
     head[R_RTHR] = reset_error
     head[R_RHOLD] = reset_holdoff
     head[R_P0] = p0
+    head[R_PF] = prefilter_pole(prefilter)
     return np.concatenate([head, pack_terms(table), np.asarray(idx, dtype=np.float64)])
 
 
@@ -401,6 +439,32 @@ def steady_state_covariance(
     return (1.0 - lam) * (rinv @ rinv.T)
 
 
+def prefilter_pole(cutoff: float | None) -> float:
+    """Pole ``exp(−2π f)`` of the data filter's stages for a cutoff ``f`` in cycles per
+    sample (0 or None: no filter)."""
+    if cutoff is None or cutoff == 0.0:
+        return 0.0
+    f = check_scalar(cutoff, "prefilter", positive=True)
+    if not f < 0.5:
+        raise InputError("prefilter", f"must be below 0.5 cycles/sample (Nyquist), got {f:g}")
+    return math.exp(-2.0 * math.pi * f)
+
+
+def one_step_rms(model: PolynomialNARX, x: ArrayLike, y: ArrayLike) -> float:
+    """RMS of the one-step prediction residual ``y_k − ψ_kᵀ θ`` over a record (eq. 6).
+
+    The size of the error the model makes on its own identification (or validation) data:
+    noise plus structural error. A data-derived threshold for the adaptive compensator's
+    excitation test (``excitation``) or for a dead zone, in output units.
+    """
+    ya = as_signal(y, "y")
+    psi = model.regressor_matrix(x, ya)
+    e = ya[model.start :] - psi @ model.coefficients
+    if e.size == 0:
+        raise InputError("y", f"needs more than {model.start} samples")
+    return float(np.sqrt(np.mean(e * e)))
+
+
 def check_structure(model: Any, name: str = "model") -> PolynomialNARX:
     """Validate a model whose structure RLS can re-estimate (no noise terms)."""
     if not isinstance(model, PolynomialNARX):
@@ -468,6 +532,13 @@ class OnlineNARX:
         instead of the forgetting memory ``1/(1 − λ)``.
     reset_holdoff : int, optional
         Samples between automatic resets (default ``1/(1 − λ)``, 10⁶ for λ = 1).
+    prefilter : float, optional
+        Data filtering: cutoff ``f`` in cycles per sample (0 < f < 0.5) of a low-pass
+        filter (two first-order stages of pole ``exp(−2π f)``) applied to ``y_k`` and to
+        every regressor before the update, so the estimate is fitted only to the band
+        where the model is valid (e.g. the identification excitation's band). For a model
+        that is exact the filtered equation ``ȳ = ψ̄ᵀθ`` holds too. The returned error is
+        still the unfiltered ``e_k``. Default None (off).
 
     Attributes
     ----------
@@ -504,6 +575,7 @@ class OnlineNARX:
         adapt: Any = "all",
         reset_error: float = math.inf,
         reset_holdoff: int | None = None,
+        prefilter: float | None = None,
     ) -> None:
         self.structure = check_structure(model)
         self.adapted_ = adapted_terms(model, adapt)
@@ -519,7 +591,9 @@ class OnlineNARX:
         self.reset_holdoff = default_holdoff(reset_holdoff, self.forgetting)
         self._params = rls_params(model, self.forgetting, self.trace_max, self.dead_zone,
                                   self.adapted_, reset_error=self.reset_error,
-                                  reset_holdoff=self.reset_holdoff, p0=self.p0)
+                                  reset_holdoff=self.reset_holdoff, p0=self.p0,
+                                  prefilter=prefilter)
+        self.prefilter = prefilter
         self._rows = n_signal_rows(model.n_inputs)
         self._width = model.start + 1
         self._o = state_offsets(model.n_terms, self._width, self._rows, n)
