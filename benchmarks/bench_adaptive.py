@@ -3,8 +3,9 @@
 Figures:
 
 * ``step_latency_us``: per-sample cost of one compiled :func:`hystnarx.closedloop.closed_loop`
-  sample with the adaptive compensator (RLS update + safeguards + inverse law) + PID + plant,
-  for a 10-term model with every coefficient adapted (goal ≤ 5 µs), best of ``--repeat``
+  sample with the adaptive compensator (RLS update with data filter and excitation test +
+  safeguards + inverse law) + PID + plant, for a 10-term model with every coefficient
+  adapted (goal ≤ 5 µs), best of ``--repeat``
   after a warm-up. The plant step is included (an upper bound for RLS + inverse + PID); the
   same loop with the fixed compensator and the plant step alone are timed in the same run
   (``fixed_loop_us``, ``plant_us``), so the adaptive part is their difference.
@@ -46,6 +47,7 @@ from hystnarx.adaptive_scenarios import (
 from hystnarx.closedloop import closed_loop
 from hystnarx.inverse import InverseCompensator
 from hystnarx.inverse.adaptive import AdaptiveInverseCompensator
+from hystnarx.narx.online import one_step_rms
 from hystnarx.plants import make_plant
 
 STEP_GOAL_US = 5.0
@@ -77,8 +79,10 @@ def step_cost(n: int, repeat: int) -> dict:
     u_id, y_id = identification_data(plant, seed=1)
     model = hx.identify(u_id, y_id, terms=TEN_TERMS, selection="none")
     lim = {"u_min": plant.u_min, "u_max": plant.u_max}
+    # with the robust rules on (data filter, excitation test), as in the drift scenarios
     adaptive = AdaptiveInverseCompensator(model, output_source="reference", root_max=0.99,
-                                          gain_min=1e-6, **lim)
+                                          gain_min=1e-6, prefilter=6.0 / plant.fs,
+                                          excitation=one_step_rms(model, u_id, y_id), **lim)
     fixed = InverseCompensator(model, output_source="reference", **lim)
     t_ = np.arange(n) / plant.fs
     lo, hi = plant.output_range

@@ -146,23 +146,51 @@ def test_no_parameter_windup_through_a_long_constant_reference_over_seeds():
     """Property (5 seeds, forgetting 0.98–0.998): through 60 s of constant reference with
     measurement noise after the reference stopped at full slope, the law's input gain on
     the backlash moves < 10 % with the covariance bound of run_drift_scenario
-    (trace((1 − λ) R⁻¹)); without the bound it moves more on every seed (measured 39–184 %);
+    (trace((1 − λ) R⁻¹)) alone, and without the bound it moves more on every seed
+    (measured 39–184 %); with the robust rules too (data filter, excitation test) < 10 %;
     actuator within limits, no NaN, no freeze or reset."""
     for seed in range(5):
-        bounded, res, plant = _abrupt_hold_gain_change("backlash", seed)
-        unbounded, _, _ = _abrupt_hold_gain_change("backlash", seed, trace_max_bound=False)
+        bounded, res, plant = _abrupt_hold_gain_change("backlash", seed, robust=False)
+        unbounded, _, _ = _abrupt_hold_gain_change("backlash", seed, trace_max_bound=False,
+                                                   robust=False)
+        robust, res_r, _ = _abrupt_hold_gain_change("backlash", seed)
         assert bounded < 0.10, (seed, bounded)
         assert unbounded > bounded, (seed, bounded, unbounded)
-        assert np.all(np.isfinite(res.y)) and np.all(np.isfinite(res.parameters))
-        assert plant.u_min <= res.u.min() and res.u.max() <= plant.u_max
+        assert robust < 0.10, (seed, robust)
+        for r in (res, res_r):
+            assert np.all(np.isfinite(r.y)) and np.all(np.isfinite(r.parameters))
+            assert plant.u_min <= r.u.min() and r.u.max() <= plant.u_max
+            assert not np.any(r.flags & (AdaptiveFlag.FROZEN | AdaptiveFlag.RESET))
+
+
+@pytest.mark.parametrize("plant", ["prandtl-ishlinskii", "bouc-wen-actuator"])
+def test_gain_holds_through_an_abrupt_hold_over_seeds(plant):
+    """Property (5 seeds, forgetting 0.98–0.998), the regression test of the former
+    known failure: after a reference that stops at full slope, through 10 s of constant
+    reference with 5 mV noise, the law's input gain moves < 10 % with the robust rules of
+    adaptive_settings (data filter at the identification band, excitation test at the
+    one-step residual). On the Prandtl–Ishlinskii plant it fell 17–70 % without them
+    (to the projection floor), measured 0.6–2.1 % with them; the Bouc–Wen actuator (a plant
+    no setting was chosen on) moved < 3 % without and < 0.3 % with them over 60 s."""
+    hold = 10.0 if plant == "prandtl-ishlinskii" else 60.0
+    for seed in range(5):
+        change, res, p = _abrupt_hold_gain_change(plant, seed, hold_s=hold)
+        assert change < 0.10, (seed, change)
+        assert np.all(np.isfinite(res.y)) and p.u_min <= res.u.min() <= res.u.max() <= p.u_max
         assert not np.any(res.flags & (AdaptiveFlag.FROZEN | AdaptiveFlag.RESET))
+    if plant == "prandtl-ishlinskii":  # the rules are what holds it
+        plain, _, _ = _abrupt_hold_gain_change(plant, 0, hold_s=hold, robust=False)
+        assert plain > 0.2, plain
 
 
-@pytest.mark.xfail(strict=True, reason="known: on the Prandtl–Ishlinskii plant a reference "
-                   "that stops at full slope makes the input gain estimate fall to the "
-                   "projection floor (|θ_g,0|/4) within 10 s of the hold, noise or not, "
-                   "covariance bound or not (so not covariance wind-up; measured with "
-                   "and without 5 mV noise, forgetting 0.98–0.998)")
-def test_prandtl_ishlinskii_gain_holds_through_an_abrupt_hold():
-    change, _, _ = _abrupt_hold_gain_change("prandtl-ishlinskii", 0, hold_s=10.0)
-    assert change < 0.10, change
+@pytest.mark.slow
+def test_prandtl_ishlinskii_slow_slide_through_a_minute_long_hold():
+    """Known remainder: over 60 s of hold the law still toggles between its sign branches
+    and the loop does not come to rest, so the excitation test lets some updates through
+    and the gain slides slowly (measured 3.5–14 % over 5 seeds); without the rules it fell
+    72–73 % (to the projection floor). Asserted: under a third of the unprotected change
+    on every seed."""
+    for seed in range(5):
+        robust, _, _ = _abrupt_hold_gain_change("prandtl-ishlinskii", seed)
+        plain, _, _ = _abrupt_hold_gain_change("prandtl-ishlinskii", seed, robust=False)
+        assert robust < plain / 3.0, (seed, robust, plain)
