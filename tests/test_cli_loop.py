@@ -64,7 +64,11 @@ def test_adaptive_loop_on_a_drifting_plant(tmp_path, capsys):
     assert -30.0 < gain["change_pct"] < -10.0  # the lag gain fell by 20 %
     held = next(r for r in out["parameter_drift"]["terms"] if r["term"] == "y[k-1]")
     assert held["change_pct"] == 0.0  # adapt="input": the output dynamics are held
-    assert out["safeguards"] == {"frozen": 0, "projected": 0, "reset": 0}
+    guards = out["safeguards"]
+    assert {k: guards[k] for k in ("frozen", "projected", "reset")} == {
+        "frozen": 0, "projected": 0, "reset": 0}
+    # the excitation test holds the estimate at the reference's crests only, not throughout
+    assert 0 <= guards["unexcited"] < 0.5 * 40 * 100
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     from hystnarx.data import load_record
 

@@ -515,10 +515,9 @@ def _run_adaptive(args: argparse.Namespace, ui: _UI, plant: Any, reference: Any,
     """``loop --adaptive``: fixed and adaptive inverse on the same reference and plant."""
     import numpy as np
 
-    from ..adaptive_scenarios import adaptive_closed_loop
+    from ..adaptive_scenarios import adaptive_closed_loop, adaptive_settings
     from ..inverse import InverseCompensator
     from ..inverse.adaptive import AdaptiveFlag, AdaptiveInverseCompensator
-    from ..narx.online import steady_state_covariance
     from ..plants.callable import CallablePlant
 
     for flag, given in (("--no-compensation", args.no_compensation),
@@ -545,15 +544,12 @@ def _run_adaptive(args: argparse.Namespace, ui: _UI, plant: Any, reference: Any,
                                     f"{model.n_inputs} inputs")
     limits = {"u_min": args.u_min, "u_max": args.u_max}
     common = {"sign_mode": args.sign_mode, "output_source": "reference", **limits}
-    adaptive = AdaptiveInverseCompensator(model, forgetting=lam, adapt="input", **common)
-    # covariance bound: the P the identification excitation keeps RLS at (as
-    # run_drift_scenario): trace_max = trace((1 − λ) R⁻¹), p0 = trace_max / n
-    p_ss = steady_state_covariance(model, u_id, y_id, forgetting=adaptive.forgetting,
-                                   adapt="input")
-    bound = float(np.trace(p_ss))
-    adaptive = AdaptiveInverseCompensator(model, forgetting=adaptive.forgetting,
-                                          adapt="input", trace_max=bound,
-                                          p0=bound / p_ss.shape[0], **common)
+    # the settings run_drift_scenario uses, from the identification record: covariance bound,
+    # data filter and excitation test (docs/adaptive.md), at the forgetting asked for
+    memory_s = 1.0 / ((1.0 - lam) * fs) if lam < 1.0 else 1.0
+    settings = adaptive_settings(model, u_id, y_id, fs=fs, memory_s=memory_s)
+    settings["forgetting"] = lam
+    adaptive = AdaptiveInverseCompensator(model, **settings, **common)
     comps = {"fixed": InverseCompensator(model, **common), "adaptive": adaptive}
     n = int(reference.size)
     every = max(1, n // 2000)
@@ -576,7 +572,8 @@ def _run_adaptive(args: argparse.Namespace, ui: _UI, plant: Any, reference: Any,
     counts = {name.lower(): int(np.count_nonzero(flags & int(f)))
               for name, f in (("FROZEN", AdaptiveFlag.FROZEN),
                               ("PROJECTED", AdaptiveFlag.PROJECTED),
-                              ("RESET", AdaptiveFlag.RESET))}
+                              ("RESET", AdaptiveFlag.RESET),
+                              ("UNEXCITED", AdaptiveFlag.UNEXCITED))}
     ratio = rmse_last["fixed"] / rmse_last["adaptive"] if rmse_last["adaptive"] > 0 else None
     verdict = ad.assess()
     t_last = float(scored / fs)
@@ -590,7 +587,8 @@ def _run_adaptive(args: argparse.Namespace, ui: _UI, plant: Any, reference: Any,
         ui.say(f"  θ[{row['term']}]: {_fmt(row['initial'])} → {_fmt(row['final'])} "
                f"({_fmt(row['change_pct'])} %)")
     ui.say(f"safeguards: {counts['frozen']} frozen, {counts['projected']} projected, "
-           f"{counts['reset']} reset samples")
+           f"{counts['reset']} reset samples; {counts['unexcited']} samples not updated "
+           "(reference held: excitation test)")
     ui.say(f"verdict (adaptive): {verdict.verdict} ({verdict.reason})")
     if out is not None:
         from ..data import save_columns
