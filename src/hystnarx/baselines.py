@@ -65,12 +65,15 @@ from scipy.optimize import least_squares, lsq_linear
 from scipy.signal import lfilter
 
 from ._validation import as_signal, check_choice, check_same_length, check_scalar
+from .compiled import CompiledStep
 from .errors import InputError, NotInvertibleError
 from .plants.prandtl_ishlinskii import play
 
 __all__ = [
     "PIInverseCompensator",
+    "PILoopCompensator",
     "PrandtlIshlinskiiModel",
+    "identify_pi_baseline",
     "inverse_pi_parameters",
     "pi_operator",
     "play_outputs",
@@ -122,6 +125,24 @@ def _inverse_batch(state, thr, w, cum, thr_inv, w_inv, lo, hi, target):  # pragm
     for k in range(target.shape[0]):
         out[k] = _inverse_step(state, thr, w, cum, thr_inv, w_inv, lo, hi, target[k])
     return out
+
+
+@njit(cache=True)
+def _loop_step(params, state, r, y):  # pragma: no cover - compiled
+    """Compensator step of the compiled loops (:mod:`hystnarx.compiled`): ``u_k`` for ``r_k``.
+
+    ``params = [n, thr (n), w (n), cum (n), thr_inv (n), w_inv (n), lo, hi, offset]``;
+    ``state`` the forward plays. ``y`` (the measured output) is not used.
+    """
+    n = int(params[0])
+    thr = params[1:1 + n]
+    w = params[1 + n:1 + 2 * n]
+    cum = params[1 + 2 * n:1 + 3 * n]
+    thr_inv = params[1 + 3 * n:1 + 4 * n]
+    w_inv = params[1 + 4 * n:1 + 5 * n]
+    lo = params[1 + 5 * n]
+    hi = params[2 + 5 * n]
+    return _inverse_step(state, thr, w, cum, thr_inv, w_inv, lo, hi, r - params[3 + 5 * n])
 
 
 # ------------------------------------------------------------------------ operators
@@ -297,6 +318,64 @@ class PIInverseCompensator:
         """
         r = as_signal(reference, "reference")
         return _inverse_batch(self.initial_state.copy(), *self._args(), r - self.offset)
+
+
+class PILoopCompensator:
+    """Kuhnen's inverse PI operator with the compensator interface of the closed loops.
+
+    The same law as :class:`PIInverseCompensator` (its state follows its own clipped
+    output), with what :func:`hystnarx.design.design_variant` and
+    :func:`hystnarx.design.run_loop` drive an
+    :class:`~hystnarx.inverse.InverseCompensator` through: ``lead`` (0: the inverse of the
+    static operator does not look ahead, the lag stays in the loop), ``reset(y0, u0=)``
+    (plays at rest after ``u0``), ``step(r, y=)``, ``compiled()`` and ``compensate(r)``.
+
+    Parameters
+    ----------
+    compensator : PIInverseCompensator
+        The inverse (thresholds, weights, offset, actuator limits).
+    """
+
+    lead = 0
+
+    def __init__(self, compensator: PIInverseCompensator) -> None:
+        if not isinstance(compensator, PIInverseCompensator):
+            raise InputError("compensator", f"must be a PIInverseCompensator, got "
+                                            f"{type(compensator).__name__}")
+        self.inverse = compensator
+        self.u_min, self.u_max = compensator.u_min, compensator.u_max
+        self._state = compensator.initial_state.copy()
+
+    def _rest(self, u0: float) -> np.ndarray:
+        thr = self.inverse.thresholds
+        return np.array([play(z, u0, r) for z, r in zip(self.inverse.initial_state, thr,
+                                                        strict=True)])
+
+    def reset(self, reference_initial: float = 0.0, *, u0: float | None = None) -> None:
+        """Plays at rest after the input ``u0`` (default 0); ``reference_initial`` unused."""
+        u0 = 0.0 if u0 is None else check_scalar(u0, "u0", low=self.u_min, high=self.u_max)
+        self._state = self._rest(float(u0))
+
+    def step(self, r_next: float, *, y: float | None = None) -> float:
+        """``u_k`` for the reference ``r_k`` (``y`` unused)."""
+        r = check_scalar(r_next, "r_next")
+        return float(_inverse_step(self._state, *self.inverse._args(), r - self.inverse.offset))
+
+    def _params(self) -> np.ndarray:
+        inv = self.inverse
+        return np.concatenate([[float(inv.thresholds.size)], inv.thresholds, inv.weights,
+                               inv._cum, inv.thresholds_inv, inv.weights_inv,
+                               [inv.u_min, inv.u_max, inv.offset]])
+
+    def compiled(self) -> CompiledStep:
+        """The compiled step ``step(params, state, r, y) -> u`` and a copy of the state."""
+        return CompiledStep(_loop_step, self._params(), self._state.copy())
+
+    def compensate(self, reference: ArrayLike) -> np.ndarray:
+        """Inputs for a whole reference from the current reset state (state untouched)."""
+        r = as_signal(reference, "reference")
+        return _inverse_batch(self._state.copy(), *self.inverse._args(),
+                              r - self.inverse.offset)
 
 
 def _check_limit(value: float, name: str) -> float:
@@ -607,3 +686,49 @@ class PrandtlIshlinskiiModel:
         self._check_fitted()
         return PIInverseCompensator(self.thresholds_, self.weights_, offset=self.offset_,
                                     u_min=u_min, u_max=u_max)
+
+    def loop_compensator(self, u_min: float, u_max: float) -> PILoopCompensator:
+        """:meth:`inverse` with the closed loops' compensator interface (a fresh one per call).
+
+        ``model.loop_compensator`` is the ``compensator`` argument of
+        :func:`hystnarx.design.design_variant`.
+        """
+        return PILoopCompensator(self.inverse(u_min=u_min, u_max=u_max))
+
+
+#: Smallest linear share ``w_0 / Σ w`` :func:`identify_pi_baseline` accepts before refitting.
+MIN_LINEAR_SHARE = 0.05
+
+
+def identify_pi_baseline(
+    u: ArrayLike,
+    y: ArrayLike,
+    *,
+    n_operators: int = 10,
+    lag_order: int = 2,
+    min_linear_share: float = MIN_LINEAR_SHARE,
+) -> tuple[PrandtlIshlinskiiModel, str | None]:
+    """The Prandtl–Ishlinskii baseline identified as a user would: one fixed rule.
+
+    A :class:`PrandtlIshlinskiiModel` (``n_operators`` plays, ``lag_order`` lag, output
+    error) on ``(u, y)``; when the fitted linear share ``w_0 / Σ w`` is below
+    ``min_linear_share`` (a backlash has no linear part, and Kuhnen's inverse of a tiny
+    ``w_0`` is a near-vertical, chattering law) it is refitted with
+    ``min_linear_fraction=min_linear_share``.
+
+    Returns
+    -------
+    model : PrandtlIshlinskiiModel
+    note : str or None
+        Says when the refit happened.
+    """
+    share = check_scalar(min_linear_share, "min_linear_share", nonnegative=True, high=0.99)
+    model = PrandtlIshlinskiiModel(n_operators=n_operators, lag_order=lag_order).fit(u, y)
+    fitted = float(model.weights_[0] / model.weights_.sum())
+    if fitted >= share:
+        return model, None
+    note = (f"linear share w_0/Σw = {fitted:.2g} < {share:g}: refitted with "
+            f"min_linear_fraction={share:g}")
+    model = PrandtlIshlinskiiModel(n_operators=n_operators, lag_order=lag_order,
+                                   min_linear_fraction=share).fit(u, y)
+    return model, note

@@ -7,20 +7,23 @@ feed-forward + feedback structure; :class:`LoopDesign` holds every intermediate.
 """
 
 from ..inverse import CompensationModel, identify_for_compensation
-from .procedure import design_loop, loop_input
+from .procedure import design_loop, design_variant, loop_input, prepare_design
 from .report import DesignSection, report_section
-from .result import LoopDesign, LoopVerification, TuningRecord
+from .result import DesignInputs, LoopDesign, LoopVerification, TuningRecord
 from .simulate import run_loop
 
 __all__ = [
     "CompensationModel",
+    "DesignInputs",
     "DesignSection",
     "LoopDesign",
     "LoopVerification",
     "TuningRecord",
     "design_loop",
+    "design_variant",
     "identify_for_compensation",
     "loop_input",
+    "prepare_design",
     "report_section",
     "run_loop",
 ]

@@ -42,9 +42,11 @@ stages 3–5 (a warning says so).
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -61,12 +63,13 @@ from ..plants import make_plant
 from ..plants.base import Plant
 from ..plants.callable import CallablePlant
 from ..signals import filtered_noise, triangle
-from .result import LoopDesign, LoopVerification, TuningRecord
+from .result import DesignInputs, LoopDesign, LoopVerification, TuningRecord
 from .simulate import run_loop
 
-__all__ = ["design_loop", "loop_input"]
+__all__ = ["design_loop", "design_variant", "loop_input", "prepare_design"]
 
 STRUCTURES = ("series", "feedforward")
+SIGN_MODES = ("consistent", "previous")
 GOALS = ("no-overshoot", "phase-margin", "time-constant")
 #: Verification step levels as fractions of the reachable output range.
 VERIFY_LEVELS = (0.5, 0.8, 0.2, 0.6, 0.4, 0.7, 0.3)
@@ -190,13 +193,15 @@ def _pid(gains: PIDGains, limits: tuple[float, float]) -> PID:
 class _Loop:
     """What a verification run needs: plant, structure, compensator factory, limits."""
 
-    def __init__(self, plant, structure, model, lo, hi, y_range, fs, max_step=np.inf):
-        self.plant, self.structure, self.model = plant, structure, model
+    def __init__(self, plant, structure, make_compensator, lo, hi, y_range, fs,
+                 max_step=np.inf):
+        self.plant, self.structure = plant, structure
+        self.make_compensator = make_compensator
         self.max_step = max_step
         self.lo, self.hi, self.fs = lo, hi, fs
         self.y_lo, self.y_hi = y_range
         span = self.y_hi - self.y_lo
-        if model is None:
+        if make_compensator is None:
             self.pid_limits = (lo, hi)
         elif structure == "series":
             # the PID output is a wanted output: beyond the reachable range it only winds up
@@ -211,9 +216,9 @@ class _Loop:
         return (self.y_hi - self.y_lo) / self.max_step
 
     def compensator(self):
-        if self.model is None:
+        if self.make_compensator is None:
             return None
-        return InverseCompensator(self.model, u_min=self.lo, u_max=self.hi)
+        return self.make_compensator()
 
     def run(self, reference: np.ndarray, gains: PIDGains) -> LoopResult:
         span = self.y_hi - self.y_lo
@@ -340,6 +345,150 @@ def _verify(loop: _Loop, gains: PIDGains, tau_cl: float) -> LoopVerification:
 # ----------------------------------------------------------------------------- the call
 
 
+def prepare_design(
+    plant_or_data: Any,
+    *,
+    u_min: float | None = None,
+    u_max: float | None = None,
+    fs: float | None = None,
+    seed: int = 0,
+    identification_s: float = 20.0,
+    identify: bool = True,
+) -> DesignInputs:
+    """Stages 1–2 and what every loop variant shares: ranges, plant TF, identified model.
+
+    :func:`design_loop` is ``prepare_design`` followed by :func:`design_variant`; call the
+    two yourself to design several variants (structures, sign modes, other compensators) on
+    one identification.
+
+    Parameters
+    ----------
+    plant_or_data, u_min, u_max, fs, seed, identification_s
+        As :func:`design_loop`.
+    identify : bool
+        ``False``: skip the identification for compensation (enough for loops without the
+        NARX inverse; the excitation record is still made). Recorded data always identify.
+
+    Returns
+    -------
+    DesignInputs
+    """
+    seed = int(check_scalar(seed, "seed", integer=True, nonnegative=True))
+    identification_s = check_scalar(identification_s, "identification_s", positive=True)
+    plant, data, fs, lo, hi = _resolve(plant_or_data, fs, u_min, u_max)
+    notes: list[str] = []
+    times: dict[str, float] = {}
+    t = time.perf_counter()
+    if data is None:
+        u_id, y_id = _excite(plant, lo, hi, fs, identification_s, seed * 1000 + 1)
+    else:
+        u_id, y_id = data
+    times["excitation_s"] = time.perf_counter() - t
+    ident = None
+    if identify or plant is None:
+        t = time.perf_counter()
+        ident = identify_for_compensation(u_id, y_id, input_range=(lo, hi), seed=seed)
+        times["identification_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    if plant is None:
+        model = ident.model
+        plant = model.as_plant(y_id[: model.max_lag] if model.max_lag else None, fs=fs)
+        notes.append("recorded data: the identified model stands in for the plant in the "
+                     "compensated-system identification and the verification")
+        y_range = tuple(float(v) for v in np.percentile(y_id, [1, 99]))
+    else:
+        y_range = _output_range(plant, lo, hi, fs)
+    times["output_range_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    plant_tf = _plant_tf(plant, lo, hi, fs, seed)
+    times["plant_tf_s"] = time.perf_counter() - t
+    return DesignInputs(plant=plant, fs=float(fs), input_range=(float(lo), float(hi)),
+                        output_range=(float(y_range[0]), float(y_range[1])), u_id=u_id,
+                        y_id=y_id, ident=ident, plant_tf=plant_tf, seed=seed,
+                        notes=tuple(notes), timings=times)
+
+
+def design_variant(
+    inputs: DesignInputs,
+    *,
+    structure: str = "series",
+    compensator: str | Callable[[float, float], Any] | None = "narx",
+    compensator_source: str | None = None,
+    sign_mode: str = "consistent",
+    goal: str = "no-overshoot",
+    phase_margin: float = 60.0,
+    tau_c: float | None = None,
+    max_overshoot_pct: float = 5.0,
+) -> LoopDesign:
+    """Stages 3–5 for one loop variant on the shared :class:`DesignInputs`.
+
+    Parameters
+    ----------
+    inputs : DesignInputs
+        From :func:`prepare_design`.
+    structure : {"series", "feedforward"}
+        As :func:`design_loop`.
+    compensator : "narx", None or callable
+        ``"narx"``: the analytical inverse (eq. 16) of the identified model; ``None``: no
+        compensator (the PID alone, tuned on the plant's TF); a callable
+        ``make(u_min, u_max)`` returning a fresh compensator with the loop interface of
+        :class:`~hystnarx.inverse.InverseCompensator` (``lead``, ``reset``, ``step``,
+        ``compiled``, ``compensate``), e.g.
+        :meth:`hystnarx.baselines.PrandtlIshlinskiiModel.loop_compensator`.
+    compensator_source : str, optional
+        What the callable compensator is (recorded as ``model_source``).
+    sign_mode : {"consistent", "previous"}
+        Sign mode of the NARX inverse (:class:`~hystnarx.inverse.InverseCompensator`).
+    goal, phase_margin, tau_c, max_overshoot_pct
+        As :func:`design_loop`.
+
+    Returns
+    -------
+    LoopDesign
+        ``timings`` holds the shared stages' times and this variant's ``design_s``.
+    """
+    structure = check_choice(structure, "structure", STRUCTURES)
+    goal = check_choice(goal, "goal", GOALS)
+    sign_mode = check_choice(sign_mode, "sign_mode", SIGN_MODES)
+    check_scalar(phase_margin, "phase_margin", positive=True, high=90.0)
+    max_overshoot_pct = check_scalar(max_overshoot_pct, "max_overshoot_pct", positive=True)
+    if not isinstance(inputs, DesignInputs):
+        raise InputError("inputs", f"must be DesignInputs (from prepare_design), got "
+                                   f"{type(inputs).__name__}")
+    lo, hi = inputs.input_range
+    model = None
+    if compensator == "narx":
+        if inputs.ident is None:
+            raise InputError("compensator", "'narx' needs inputs prepared with identify=True")
+        model = inputs.ident.model
+
+        def make(u_lo: float, u_hi: float) -> InverseCompensator:
+            return InverseCompensator(model, sign_mode=sign_mode, u_min=u_lo, u_max=u_hi)
+
+        source = _ident_source(inputs.ident)
+    elif compensator is None:
+        make = None
+        source = "none" if inputs.ident is None else _ident_source(inputs.ident)
+    elif callable(compensator):
+        make, source = compensator, compensator_source or repr(compensator)
+    else:
+        raise InputError("compensator", f"must be 'narx', None or a callable, got "
+                                        f"{compensator!r}")
+    t = time.perf_counter()
+    design = _design(plant=inputs.plant, make=make, model=model, source=source,
+                     plant_tf=inputs.plant_tf, fs=inputs.fs, lo=lo, hi=hi,
+                     y_range=inputs.output_range, goal=goal, seed=inputs.seed,
+                     phase_margin=phase_margin, tau_c=tau_c, max_overshoot=max_overshoot_pct,
+                     notes=inputs.notes, structure=structure, sign_mode=sign_mode)
+    timings = {**inputs.timings, "design_s": time.perf_counter() - t}
+    return dataclasses.replace(design, timings=timings)
+
+
+def _ident_source(ident) -> str:
+    return (getattr(ident, "source", "hystnarx.inverse.identify_for_compensation") + "; "
+            + "; ".join(getattr(ident.report, "reasons", ())))
+
+
 def design_loop(
     plant_or_data: Any,
     *,
@@ -347,6 +496,7 @@ def design_loop(
     goal: str = "no-overshoot",
     compensate: bool = True,
     compare_uncompensated: bool = True,
+    sign_mode: str = "consistent",
     u_min: float | None = None,
     u_max: float | None = None,
     fs: float | None = None,
@@ -376,6 +526,8 @@ def design_loop(
         ``False``: the same procedure without the inverse (PID on the plant's TF).
     compare_uncompensated : bool
         Also run the procedure without the inverse and keep it as ``result.baseline``.
+    sign_mode : {"consistent", "previous"}
+        Sign mode of the inverse (:class:`~hystnarx.inverse.InverseCompensator`).
     u_min, u_max : float, optional
         Actuator range (default: the plant's ``input_range`` / ``u_min``, ``u_max``).
     fs : float, optional
@@ -406,34 +558,18 @@ def design_loop(
     """
     structure = check_choice(structure, "structure", STRUCTURES)
     goal = check_choice(goal, "goal", GOALS)
-    seed = int(check_scalar(seed, "seed", integer=True, nonnegative=True))
+    sign_mode = check_choice(sign_mode, "sign_mode", SIGN_MODES)
     check_scalar(phase_margin, "phase_margin", positive=True, high=90.0)
-    max_overshoot_pct = check_scalar(max_overshoot_pct, "max_overshoot_pct", positive=True)
-    identification_s = check_scalar(identification_s, "identification_s", positive=True)
-    plant, data, fs, lo, hi = _resolve(plant_or_data, fs, u_min, u_max)
-    notes: list[str] = []
-    if data is None:
-        u_id, y_id = _excite(plant, lo, hi, fs, identification_s, seed * 1000 + 1)
-    else:
-        u_id, y_id = data
-    ident = identify_for_compensation(u_id, y_id, input_range=(lo, hi), seed=seed)
-    model = ident.model
-    if plant is None:
-        plant = model.as_plant(y_id[: model.max_lag] if model.max_lag else None, fs=fs)
-        notes.append("recorded data: the identified model stands in for the plant in the "
-                     "compensated-system identification and the verification")
-        y_range = tuple(float(v) for v in np.percentile(y_id, [1, 99]))
-    else:
-        y_range = _output_range(plant, lo, hi, fs)
-    plant_tf = _plant_tf(plant, lo, hi, fs, seed)
-    kw = dict(plant=plant, ident=ident, plant_tf=plant_tf, fs=fs, lo=lo, hi=hi,
-              y_range=y_range, goal=goal,
-              seed=seed, phase_margin=phase_margin, tau_c=tau_c,
-              max_overshoot=max_overshoot_pct, notes=notes)
-    design = _design(structure=structure, compensated=bool(compensate), **kw)
+    check_scalar(max_overshoot_pct, "max_overshoot_pct", positive=True)
+    inputs = prepare_design(plant_or_data, u_min=u_min, u_max=u_max, fs=fs, seed=seed,
+                            identification_s=identification_s)
+    kw = dict(structure=structure, goal=goal, phase_margin=phase_margin, tau_c=tau_c,
+              max_overshoot_pct=max_overshoot_pct)
+    design = design_variant(inputs, compensator="narx" if compensate else None,
+                            sign_mode=sign_mode, **kw)
     if compensate and compare_uncompensated:
-        base = _design(structure=structure, compensated=False, **{**kw, "notes": []})
-        design = LoopDesign(**{**design.__dict__, "baseline": base})
+        base = design_variant(dataclasses.replace(inputs, notes=()), compensator=None, **kw)
+        design = dataclasses.replace(design, baseline=base)
     return design
 
 
@@ -467,12 +603,13 @@ def _reference_rate_limit(plant_tf, lo: float, hi: float) -> float:
     return SLEW_FRACTION * abs(f.gain) * (hi - lo) / f.time_constant
 
 
-def _design(*, plant, ident, plant_tf, fs, lo, hi, y_range, goal, seed, phase_margin, tau_c,
-            max_overshoot, notes, structure, compensated) -> LoopDesign:
+def _design(*, plant, make, model, source, plant_tf, fs, lo, hi, y_range, goal, seed,
+            phase_margin, tau_c, max_overshoot, notes, structure, sign_mode) -> LoopDesign:
     notes = list(notes)
-    model = ident.model if compensated else None
+    compensated = make is not None
     max_step = _reference_rate_limit(plant_tf.tf, lo, hi) if compensated else np.inf
-    loop = _Loop(plant, structure, model, lo, hi, y_range, fs, max_step)
+    loop = _Loop(plant, structure, (lambda: make(lo, hi)) if compensated else None, lo, hi,
+                 y_range, fs, max_step)
     y_lo, y_hi = y_range
     span = y_hi - y_lo
     if compensated and structure == "series":
@@ -499,8 +636,6 @@ def _design(*, plant, ident, plant_tf, fs, lo, hi, y_range, goal, seed, phase_ma
         notes.append("the loop diverged in verification")
     return LoopDesign(
         structure=structure, compensated=compensated, fs=fs, input_range=(lo, hi),
-        output_range=(float(y_lo), float(y_hi)), model=model,
-        model_source=getattr(ident, "source", "hystnarx.inverse.identify_for_compensation")
-        + "; " + "; ".join(getattr(ident.report, "reasons", ())),
+        output_range=(float(y_lo), float(y_hi)), model=model, model_source=source,
         lead=int(lead), tf=tf, tf_nrmse=float(tf_res.nrmse_), tuning=tuning,
-        verification=ver, warnings=tuple(notes), seed=seed)
+        verification=ver, warnings=tuple(notes), seed=seed, sign_mode=sign_mode, runner=loop)

@@ -10,13 +10,15 @@ from typing import Any
 import numpy as np
 
 from .._fileio import write_versioned_json
+from .._validation import as_signal
 from ..closedloop import LoopResult
 from ..control.loopquality import StepQuality
 from ..control.pid import PIDGains
 from ..control.tf import TransferFunction
+from ..errors import InputError
 from ..narx.model import PolynomialNARX
 
-__all__ = ["LoopDesign", "LoopVerification", "TuningRecord"]
+__all__ = ["DesignInputs", "LoopDesign", "LoopVerification", "TuningRecord"]
 
 FILE_FORMAT = "hystnarx-loop-design"
 SCHEMA_VERSION = 1
@@ -130,6 +132,14 @@ class LoopDesign:
     baseline : LoopDesign or None
         The same procedure without the inverse (when asked for).
     warnings : tuple of str
+    sign_mode : str
+        Sign mode of the NARX inverse (``"consistent"`` / ``"previous"``).
+    runner : object
+        What :meth:`track` runs the loop with (not saved).
+    timings : dict of str to float
+        Wall time (s) of the stages: ``excitation_s``, ``identification_s`` (identification
+        for compensation), ``output_range_s``, ``plant_tf_s`` (shared by every variant of a
+        :class:`DesignInputs`) and ``design_s`` (this variant's TF, tuning, verification).
     """
 
     structure: str
@@ -147,10 +157,28 @@ class LoopDesign:
     baseline: LoopDesign | None = None
     warnings: tuple[str, ...] = field(default=())
     seed: int = 0
+    timings: dict[str, float] = field(default_factory=dict, compare=False)
+    sign_mode: str = "consistent"
+    runner: Any = field(default=None, repr=False, compare=False)
 
     @property
     def gains(self) -> PIDGains:
         return self.tuning.gains
+
+    def track(self, reference: Any) -> LoopResult:
+        """Run the designed loop on a new ``reference`` (the plant, compensator, gains and
+        reference prefilter of the design; a fresh compensator and PID from rest).
+
+        Raises
+        ------
+        InputError
+            The design was not made in this process (no plant to run).
+        DivergenceError
+            The loop diverged.
+        """
+        if self.runner is None:
+            raise InputError("design", "has no plant attached (made elsewhere or loaded)")
+        return self.runner.run(as_signal(reference, "reference"), self.gains)
 
     def summary(self) -> dict[str, Any]:
         """The headline numbers (those of ``hystnarx design --json``)."""
@@ -183,6 +211,7 @@ class LoopDesign:
             "input_range": list(self.input_range), "output_range": list(self.output_range),
             "model": None if self.model is None else self.model.to_dict(),
             "model_source": self.model_source, "lead": self.lead,
+            "sign_mode": self.sign_mode,
             "tf": self.tf.to_dict(), "tf_nrmse": _num(self.tf_nrmse),
             "tuning": {"goal": t.goal, "rule": t.rule, "gains": t.gains.to_dict(),
                        "phase_margin": _num(t.phase_margin),
@@ -193,9 +222,49 @@ class LoopDesign:
             "verification": self.verification.to_dict(),
             "baseline": None if self.baseline is None else self.baseline.to_dict(),
             "warnings": list(self.warnings),
+            "timings": {k: float(v) for k, v in self.timings.items()},
         }
 
     def save(self, path: str | os.PathLike) -> None:
         """Write :meth:`to_dict` as a versioned JSON file, atomically."""
         write_versioned_json(path, file_format=FILE_FORMAT, schema_version=SCHEMA_VERSION,
                              key="design", payload=self.to_dict())
+
+
+@dataclass(frozen=True)
+class DesignInputs:
+    """What every loop variant of one plant shares (:func:`~hystnarx.design.prepare_design`).
+
+    Attributes
+    ----------
+    plant : Plant
+        The plant (for recorded data: the identified model standing in for it).
+    fs : float
+        Sample rate (Hz).
+    input_range, output_range : (float, float)
+        Actuator range and the reachable output range.
+    u_id, y_id : ndarray
+        The identification excitation and the plant's response (or the recorded data).
+    ident : CompensationModel or None
+        Identification for compensation (``None`` when skipped).
+    plant_tf : TFIdentificationResult
+        The plant's ``u → y`` TF (samples), the one the PID alone and the feed-forward
+        structure are tuned on.
+    seed : int
+    notes : tuple of str
+        Warnings every variant inherits.
+    timings : dict of str to float
+        Wall time (s) of each shared stage.
+    """
+
+    plant: Any
+    fs: float
+    input_range: tuple[float, float]
+    output_range: tuple[float, float]
+    u_id: np.ndarray = field(repr=False)
+    y_id: np.ndarray = field(repr=False)
+    ident: Any
+    plant_tf: Any
+    seed: int = 0
+    notes: tuple[str, ...] = field(default=())
+    timings: dict[str, float] = field(default_factory=dict, compare=False)
