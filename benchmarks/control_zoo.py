@@ -207,6 +207,13 @@ def plant_task(shared, config, seed) -> dict:
     plant = make_plant(name)
     t0 = time.perf_counter()
     inputs = prepare_design(plant, seed=0, identification_s=ident_s, **kw)
+    row = evaluate_plant(inputs, name, methods, index)
+    row["task_wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def evaluate_plant(inputs, name: str, methods, index: int) -> dict:
+    """Every method designed on the shared ``inputs`` and run on the fresh references."""
     shared_t = inputs.timings
     fs = inputs.fs
     lo, hi = inputs.input_range
@@ -249,7 +256,7 @@ def plant_task(shared, config, seed) -> dict:
             "sine_hz": {f"sine_{f:g}bw": f * bw for f in SINE_FRACTIONS},
             "narx_model": None if inputs.ident is None else str(inputs.ident.model.terms),
             "pi_note": pi_note, "pi_fit_s": pi_fit_s, "shared_timings_s": shared_t,
-            "methods": rows, "task_wall_s": time.perf_counter() - t0}
+            "methods": rows}
 
 
 def paper_task(shared, config, seed) -> dict:

@@ -64,7 +64,7 @@ from ..plants.base import Plant
 from ..plants.callable import CallablePlant
 from ..signals import filtered_noise, triangle
 from .result import DesignInputs, LoopDesign, LoopVerification, TuningRecord
-from .simulate import run_loop
+from .simulate import rate_limited, run_loop
 
 __all__ = ["design_loop", "design_variant", "loop_input", "prepare_design"]
 
@@ -77,6 +77,8 @@ VERIFY_LEVELS = (0.5, 0.8, 0.2, 0.6, 0.4, 0.7, 0.3)
 TUNE_LEVELS = (0.35, 0.65, 0.45)
 #: Ripple above this (% of the step size) after settling counts as a limit cycle.
 RIPPLE_LIMIT_PCT = 1.0
+#: Tuning trials at most (goal "no-overshoot").
+TUNE_TRIALS = 8
 SINE_AMPLITUDE = 0.35
 SINE_HZ = 2.0
 PREROLL_S = 0.5
@@ -288,7 +290,7 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
     trials = []
     best = None
     tc = theta
-    for _ in range(8):
+    for _ in range(TUNE_TRIALS):
         # a limit cycle asks for a slower PI (τ_c doubled); an overshoot, with a reference
         # prefilter, for a slower reference (its rate halved: with an inverse the overshoot
         # comes mostly from the feed-forward of fast reference changes), else a slower PI
@@ -298,16 +300,18 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
         worst = max((s.overshoot_pct for s in q), default=math.inf)
         ripple = max((s.ripple_pct for s in q), default=math.inf)
         trials.append((float(tc), float(loop.max_step), float(worst)))
-        ok = worst <= max_overshoot - 1.0 and ripple <= RIPPLE_LIMIT_PCT
-        if best is None or ok or worst < best[2]:
-            best = (gains, tc, worst, loop.max_step)
+        cycles = not ripple <= RIPPLE_LIMIT_PCT
+        ok = worst <= max_overshoot - 1.0 and not cycles
+        # the best trial: one without a limit cycle first, then the least overshoot
+        if best is None or ok or (cycles, worst) < (best[4], best[2]):
+            best = (gains, tc, worst, loop.max_step, cycles)
         if ok:
             break
-        if ripple <= RIPPLE_LIMIT_PCT and math.isfinite(loop.max_step):
+        if not cycles and math.isfinite(loop.max_step):
             loop.max_step *= 0.5
         else:
             tc *= 2.0
-    gains, tc, worst, loop.max_step = best
+    gains, tc, worst, loop.max_step, _ = best
     pm, gm, wc = _margins(gains, tf)
     met = worst <= max_overshoot - 1.0
     rate = "" if not math.isfinite(loop.max_step) else (
@@ -463,7 +467,11 @@ def design_variant(
         model = inputs.ident.model
 
         def make(u_lo: float, u_hi: float) -> InverseCompensator:
-            return InverseCompensator(model, sign_mode=sign_mode, u_min=u_lo, u_max=u_hi)
+            # direction memory (a 16-bit converter step): without it a held input has
+            # sign(Δx) = 0 and the next small move of a sign(Δx) model asks for a jump, so
+            # the inverse holds while the PID integrates (stick-slip in the series loop)
+            return InverseCompensator(model, sign_mode=sign_mode, u_min=u_lo, u_max=u_hi,
+                                      dead_band="auto")
 
         source = _ident_source(inputs.ident)
     elif compensator is None:
@@ -603,6 +611,38 @@ def _reference_rate_limit(plant_tf, lo: float, hi: float) -> float:
     return SLEW_FRACTION * abs(f.gain) * (hi - lo) / f.time_constant
 
 
+#: Largest share of the compensator's inputs at an actuator limit in the excitation of the
+#: compensated system (series structure): beyond it the TF fits the saturation.
+MAX_CLIPPED = 0.05
+
+
+def _within_actuator(r: np.ndarray, loop: _Loop, span: float):
+    """The series TF excitation, rate-limited until the inverse mostly stays in range.
+
+    The inverse cancels the plant's lag, so an excitation in the plant's band asks for
+    inputs beyond the actuator range; a saturated compensator is not the linear system the
+    PID will see. The excitation's rate is limited, from the reference prefilter's rate
+    (or one output span per sample) and halved up to 8 times, until at most
+    ``MAX_CLIPPED`` of the inputs sit at a limit. Returns ``(r, u, note)``.
+    """
+    lo, hi = loop.lo, loop.hi
+    rate = loop.max_step if math.isfinite(loop.max_step) else span
+    u = loop.compensator().compensate(r)
+    tol = 1e-9 * (hi - lo)
+    if np.mean((u <= lo + tol) | (u >= hi - tol)) <= MAX_CLIPPED:
+        return r, u, None
+    for _ in range(9):
+        r_lim = rate_limited(r, rate)
+        u = loop.compensator().compensate(r_lim)
+        clipped = float(np.mean((u <= lo + tol) | (u >= hi - tol)))
+        if clipped <= MAX_CLIPPED:
+            break
+        rate *= 0.5
+    return r_lim, u, (f"the compensated system was excited with its rate limited to "
+                      f"{rate:.3g} per sample ({100 * clipped:.1f} % of the inputs at an "
+                      "actuator limit)")
+
+
 def _design(*, plant, make, model, source, plant_tf, fs, lo, hi, y_range, goal, seed,
             phase_margin, tau_c, max_overshoot, notes, structure, sign_mode) -> LoopDesign:
     notes = list(notes)
@@ -621,7 +661,10 @@ def _design(*, plant, make, model, source, plant_tf, fs, lo, hi, y_range, goal, 
                                mean=0.5 * (y_lo + y_hi))
         y0 = plant.reset() if isinstance(plant, CallablePlant) else float(plant.compiled().y0)
         r, pre = _with_preroll(np.clip(ex.signal(seed * 1000 + 5), y_lo, y_hi), y0, fs)
-        y = plant.simulate(comp.compensate(r))
+        r, u, note = _within_actuator(r, loop, span)
+        if note:
+            notes.append(note)
+        y = plant.simulate(u)
         tf_res = _identify_loop_tf(loop_input(r, lead)[pre:], y[pre:], fs, float(lead))
     else:
         lead = loop.compensator().lead if compensated else 0

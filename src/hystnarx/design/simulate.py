@@ -4,7 +4,10 @@
   output is the output wanted ``lead`` samples ahead (:mod:`hystnarx.closedloop`).
 * **feedforward** (feed-forward + feedback, as used for piezo stages):
   ``u_k = inverse(r_{k+lead}) + PID(r_k, y_k)``; the inverse linearises the plant along the
-  reference, the PID corrects what is left on the error.
+  reference, the PID corrects what is left on the error. The PID's output limits are the
+  part of the actuator range the feed-forward leaves, ``[u_min − u_ff, u_max − u_ff]``,
+  set each sample, so that its anti-windup acts when the sum saturates (otherwise the
+  integrator winds up on a saturated feed-forward and the output overshoots after it).
 * without an inverse: ``u_k = PID(r_k, y_k)``.
 
 Compiled plants run in one numba kernel with the three blocks bound at compile time (as
@@ -48,11 +51,17 @@ def _kernel_for(plant_step: Any, pid_step: Any, inv_step: Any, series: bool) -> 
         n = r.shape[0]
         y[0] = y0
         for k in range(n):
-            v[k] = pid_step(cp, cs, r[k], y[k])
             if series:
+                v[k] = pid_step(cp, cs, r[k], y[k])
                 uk = inv_step(ip, ist, v[k], y[k])
             else:
-                uk = inv_step(ip, ist, r_ahead[k], y[k]) + v[k]
+                # the PID's limits leave the feed-forward its share of the actuator range,
+                # so that its anti-windup acts when the sum saturates
+                uff = inv_step(ip, ist, r_ahead[k], y[k])
+                cp[5] = u_min - uff
+                cp[6] = u_max - uff
+                v[k] = pid_step(cp, cs, r[k], y[k])
+                uk = uff + v[k]
             if uk > u_max:
                 uk = u_max
             elif uk < u_min:
@@ -95,14 +104,19 @@ def _python_loop(plant: CallablePlant, pid, inv, series, r, r_ahead, u_min, u_ma
     n = r.shape[0]
     y, u, v = np.empty(n), np.empty(n), np.empty(n)
     y[0] = plant.reset()
+    c = pid.compiled()  # the same step as the compiled loop, limits set per sample
     for k in range(n):
-        v[k] = pid.step(r[k], y[k])
         if inv is None:
+            v[k] = c.step(c.params, c.state, r[k], y[k])
             uk = v[k]
         elif series:
+            v[k] = c.step(c.params, c.state, r[k], y[k])
             uk = inv.step(v[k], y=y[k])
         else:
-            uk = inv.step(r_ahead[k], y=y[k]) + v[k]
+            uff = inv.step(r_ahead[k], y=y[k])
+            c.params[5], c.params[6] = u_min - uff, u_max - uff
+            v[k] = c.step(c.params, c.state, r[k], y[k])
+            uk = uff + v[k]
         uk = min(max(uk, u_min), u_max)
         u[k] = uk
         yn = plant.step(uk)
