@@ -619,18 +619,16 @@ MAX_CLIPPED = 0.05
 def _within_actuator(r: np.ndarray, loop: _Loop, span: float):
     """The series TF excitation, rate-limited until the inverse mostly stays in range.
 
-    The inverse cancels the plant's lag, so an excitation in the plant's band asks for
-    inputs beyond the actuator range; a saturated compensator is not the linear system the
-    PID will see. The excitation's rate is limited, from the reference prefilter's rate
+    Used when no TF fits the first excitation: the inverse cancels the plant's lag, so an
+    excitation in the plant's band may ask for inputs beyond the actuator range, and a
+    saturated compensator is not the linear system the PID will see. The excitation's rate
+    is limited, from the reference prefilter's rate
     (or one output span per sample) and halved up to 8 times, until at most
     ``MAX_CLIPPED`` of the inputs sit at a limit. Returns ``(r, u, note)``.
     """
     lo, hi = loop.lo, loop.hi
     rate = loop.max_step if math.isfinite(loop.max_step) else span
-    u = loop.compensator().compensate(r)
     tol = 1e-9 * (hi - lo)
-    if np.mean((u <= lo + tol) | (u >= hi - tol)) <= MAX_CLIPPED:
-        return r, u, None
     for _ in range(9):
         r_lim = rate_limited(r, rate)
         u = loop.compensator().compensate(r_lim)
@@ -661,11 +659,16 @@ def _design(*, plant, make, model, source, plant_tf, fs, lo, hi, y_range, goal, 
                                mean=0.5 * (y_lo + y_hi))
         y0 = plant.reset() if isinstance(plant, CallablePlant) else float(plant.compiled().y0)
         r, pre = _with_preroll(np.clip(ex.signal(seed * 1000 + 5), y_lo, y_hi), y0, fs)
-        r, u, note = _within_actuator(r, loop, span)
-        if note:
+        y = plant.simulate(comp.compensate(r))
+        try:
+            tf_res = _identify_loop_tf(loop_input(r, lead)[pre:], y[pre:], fs, float(lead))
+        except HystnarxError:
+            # a saturated inverse is not the linear system the PID will see: excite again
+            # with the reference's rate limited until the inverse mostly stays in range
+            r, u, note = _within_actuator(r, loop, span)
             notes.append(note)
-        y = plant.simulate(u)
-        tf_res = _identify_loop_tf(loop_input(r, lead)[pre:], y[pre:], fs, float(lead))
+            y = plant.simulate(u)
+            tf_res = _identify_loop_tf(loop_input(r, lead)[pre:], y[pre:], fs, float(lead))
     else:
         lead = loop.compensator().lead if compensated else 0
         tf_res = plant_tf
