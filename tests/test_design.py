@@ -191,14 +191,16 @@ def _missed(reason):
 ZOO_CASES = [
     pytest.param("prandtl-ishlinskii", "series"),
     pytest.param("backlash", "series"),
-    pytest.param("bouc-wen-actuator", "series", marks=_missed(
-        "the series loop tracks the sine worse than without the inverse")),
+    # was "stable: false" (SSE 0.88 %, stick-slip of the inverse's held input): direction
+    # memory (dead_band="auto") in the design's inverse
+    pytest.param("bouc-wen-actuator", "series"),
     pytest.param("prandtl-ishlinskii", "feedforward", marks=_missed(
-        "the reference prefilter slows the sine below the uncompensated loop")),
-    pytest.param("bouc-wen-actuator", "feedforward", marks=_missed(
         "9.7 % overshoot in verification (≤ 4 % on the tuning steps)")),
+    pytest.param("bouc-wen-actuator", "feedforward", marks=_missed(
+        "8.8 % overshoot in verification (≤ 4 % on the tuning steps)")),
     pytest.param("backlash", "feedforward", marks=_missed(
-        "2.3 % ripple after settling (limit cycle)")),
+        "7.7 % overshoot, and the reference prefilter slows the sine to the RMSE of the "
+        "loop without the inverse")),
 ]
 
 

@@ -7,14 +7,21 @@ Stages (each recorded in the returned :class:`~hystnarx.design.result.LoopDesign
    data.
 2. **Identification for compensation**
    (:func:`~hystnarx.inverse.identify_for_compensation`) and the analytical
-   **inverse** (eq. 16, :class:`~hystnarx.inverse.InverseCompensator`).
+   **inverse** (eq. 16, :class:`~hystnarx.inverse.InverseCompensator`, sign mode
+   ``sign_mode``, with direction memory over input increments below one 16-bit step,
+   ``dead_band="auto"``: a held input otherwise has ``sign(Δx) = 0`` and the next small
+   move of a ``sign(Δx)`` model asks for a jump, so the series loop's inverse holds while the
+   PID integrates — stick-slip).
 3. **Excitation and identification of the system the PID sees**, the excitation proposed by
    :func:`~hystnarx.control.excitation_for_tf`:
 
    * series structure (Fig. 5): the compensator driven by a reference ``r``; the PID output
      at ``k`` stands for the reference ``L = lead`` samples ahead, so the TF is identified
      from the *shifted* reference :func:`loop_input` ``(r, L)`` to ``y``, with a delay of
-     ``L`` samples held fixed;
+     ``L`` samples held fixed; when no stable TF with a positive gain fits, the excitation
+     is repeated with its rate limited (halved from the prefilter's) until at most 5 % of
+     the inverse's inputs sit at an actuator limit (a saturated inverse is not the linear
+     system the PID will see; a warning says so);
    * feed-forward structure and the procedure without inverse: the PID output adds to (or
      is) the plant input, so the TF is the plant's ``u → y`` (delay estimated).
 
@@ -27,6 +34,8 @@ Stages (each recorded in the returned :class:`~hystnarx.design.result.LoopDesign
    of fast reference changes, which saturate the actuator and drive the hysteresis past
    the level), or doubles ``τ_c`` without it. The prefilter starts at a quarter of the
    plant's fastest slew, ``K (u_max − u_min) / τ`` from the FOPDT approximation of its TF.
+   At most 8 trials; if none meets the goal, the one without a limit cycle and with the
+   least overshoot is kept.
    ``"phase-margin"``: :func:`~hystnarx.control.tune_pid` PI for ``phase_margin``;
    ``"time-constant"``: SIMC PI for the given ``tau_c`` (samples).
 5. **Verification** in closed loop: steps to 50, 80, 20, 60, 40, 70, 30 % of the reachable
@@ -38,6 +47,11 @@ The reachable output range is measured with a slow triangle (two 4 s periods) ov
 input range: the extremes of the second period. With recorded data it is the 1–99 %
 percentile range of the output, and the identified model stands in for the plant in
 stages 3–5 (a warning says so).
+
+:func:`design_loop` is :func:`prepare_design` (stages 1–2, the output range and the plant's
+TF: what every loop variant shares) followed by :func:`design_variant` (stages 3–5 for one
+structure, sign mode or other compensator, e.g. the identified Prandtl–Ishlinskii inverse
+of :mod:`hystnarx.baselines`).
 """
 
 from __future__ import annotations
