@@ -206,7 +206,9 @@ def plant_task(shared, config, seed) -> dict:
         "circuit") else {}
     plant = make_plant(name)
     t0 = time.perf_counter()
-    inputs = prepare_design(plant, seed=0, identification_s=ident_s, **kw)
+    # the plants run in parallel: each identification searches in its own process only
+    inputs = prepare_design(plant, seed=0, identification_s=ident_s,
+                            n_workers=config.get("search_workers"), **kw)
     row = evaluate_plant(inputs, name, methods, index)
     row["task_wall_s"] = time.perf_counter() - t0
     return row
@@ -455,10 +457,10 @@ def main(argv: list[str] | None = None) -> dict:
     else:
         names, methods, ident_s = args.plants or list(PLANTS), METHODS, 20.0
     configs = [{"plant": p, "methods": methods, "identification_s": ident_s,
-                "index": PLANTS.index(p)} for p in names]
+                "index": PLANTS.index(p), "search_workers": 1 if args.workers > 1 else None}
+               for p in names]
     if not args.quick:
         configs.append({"plant": "paper-structure"})
-    # the slowest tasks first, so that two workers finish together
     results = run_tasks(_task, configs, n_workers=min(args.workers, len(configs)),
                         progress=not (args.json or args.markdown))
     rows, paper = [], None

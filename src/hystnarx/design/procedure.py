@@ -372,6 +372,7 @@ def prepare_design(
     seed: int = 0,
     identification_s: float = 20.0,
     identify: bool = True,
+    n_workers: int | None = None,
 ) -> DesignInputs:
     """Stages 1–2 and what every loop variant shares: ranges, plant TF, identified model.
 
@@ -386,6 +387,9 @@ def prepare_design(
     identify : bool
         ``False``: skip the identification for compensation (enough for loops without the
         NARX inverse; the excitation record is still made). Recorded data always identify.
+    n_workers : int, optional
+        Processes of the identification's structure search
+        (:func:`~hystnarx.inverse.identify_for_compensation`; default: every core).
 
     Returns
     -------
@@ -405,7 +409,8 @@ def prepare_design(
     ident = None
     if identify or plant is None:
         t = time.perf_counter()
-        ident = identify_for_compensation(u_id, y_id, input_range=(lo, hi), seed=seed)
+        ident = identify_for_compensation(u_id, y_id, input_range=(lo, hi), seed=seed,
+                                          n_workers=n_workers)
         times["identification_s"] = time.perf_counter() - t
     t = time.perf_counter()
     if plant is None:
