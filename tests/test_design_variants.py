@@ -141,3 +141,17 @@ def test_feedforward_pid_gets_only_the_room_the_feedforward_leaves(inputs):
     py = CallablePlant(_dev_plant(), u_min=lo, u_max=hi)
     res_py, _ = _ff_run(model, py, r, lo, hi)
     np.testing.assert_allclose(res_py.u, res.u, atol=1e-9)
+
+
+def test_fopdt_of_a_degenerate_identified_tf_does_not_overflow():
+    """Regression: the compensated TF identified on a recorded backlash (design_loop on
+    data) has a pole at 9e9 rad/sample; its FOPDT fit overflowed in exp (RuntimeWarning)."""
+    from hystnarx.control.tf import TransferFunction
+    from hystnarx.control.tuning import fopdt_approximation, simc
+
+    tf = TransferFunction([906628430014.6412, 40911182421.96092],
+                          [1.0, 8951930251.731056, 40962935592.61486], delay=1.0,
+                          time_unit="samples")
+    f = fopdt_approximation(tf)
+    assert f.gain == pytest.approx(tf.dc_gain) and f.time_constant > 0
+    assert np.isfinite(simc(tf, controller="PI", tau_c=2.0).kp)

@@ -777,7 +777,8 @@ def fopdt_approximation(plant: TransferFunction) -> FOPDT:
 
     def model(par):
         tau, L = par
-        return K * np.where(t > L, 1.0 - np.exp(-(t - L) / max(tau, 1e-12)), 0.0)
+        # exp of the clipped time only: before the delay a tiny tau would overflow
+        return K * (1.0 - np.exp(-np.maximum(t - L, 0.0) / max(tau, 1e-12)))
 
     # start: delay at the 5 % crossing, tau from the 63 % crossing
     x = y / K
