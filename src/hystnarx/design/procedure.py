@@ -7,14 +7,21 @@ Stages (each recorded in the returned :class:`~hystnarx.design.result.LoopDesign
    data.
 2. **Identification for compensation**
    (:func:`~hystnarx.inverse.identify_for_compensation`) and the analytical
-   **inverse** (eq. 16, :class:`~hystnarx.inverse.InverseCompensator`).
+   **inverse** (eq. 16, :class:`~hystnarx.inverse.InverseCompensator`, sign mode
+   ``sign_mode``, with direction memory over input increments below one 16-bit step,
+   ``dead_band="auto"``: a held input otherwise has ``sign(Δx) = 0`` and the next small
+   move of a ``sign(Δx)`` model asks for a jump, so the series loop's inverse holds while the
+   PID integrates — stick-slip).
 3. **Excitation and identification of the system the PID sees**, the excitation proposed by
    :func:`~hystnarx.control.excitation_for_tf`:
 
    * series structure (Fig. 5): the compensator driven by a reference ``r``; the PID output
      at ``k`` stands for the reference ``L = lead`` samples ahead, so the TF is identified
      from the *shifted* reference :func:`loop_input` ``(r, L)`` to ``y``, with a delay of
-     ``L`` samples held fixed;
+     ``L`` samples held fixed; when no stable TF with a positive gain fits, the excitation
+     is repeated with its rate limited (halved from the prefilter's) until at most 5 % of
+     the inverse's inputs sit at an actuator limit (a saturated inverse is not the linear
+     system the PID will see; a warning says so);
    * feed-forward structure and the procedure without inverse: the PID output adds to (or
      is) the plant input, so the TF is the plant's ``u → y`` (delay estimated).
 
@@ -27,6 +34,8 @@ Stages (each recorded in the returned :class:`~hystnarx.design.result.LoopDesign
    of fast reference changes, which saturate the actuator and drive the hysteresis past
    the level), or doubles ``τ_c`` without it. The prefilter starts at a quarter of the
    plant's fastest slew, ``K (u_max − u_min) / τ`` from the FOPDT approximation of its TF.
+   At most 8 trials; if none meets the goal, the one without a limit cycle and with the
+   least overshoot is kept.
    ``"phase-margin"``: :func:`~hystnarx.control.tune_pid` PI for ``phase_margin``;
    ``"time-constant"``: SIMC PI for the given ``tau_c`` (samples).
 5. **Verification** in closed loop: steps to 50, 80, 20, 60, 40, 70, 30 % of the reachable
@@ -38,13 +47,20 @@ The reachable output range is measured with a slow triangle (two 4 s periods) ov
 input range: the extremes of the second period. With recorded data it is the 1–99 %
 percentile range of the output, and the identified model stands in for the plant in
 stages 3–5 (a warning says so).
+
+:func:`design_loop` is :func:`prepare_design` (stages 1–2, the output range and the plant's
+TF: what every loop variant shares) followed by :func:`design_variant` (stages 3–5 for one
+structure, sign mode or other compensator, e.g. the identified Prandtl–Ishlinskii inverse
+of :mod:`hystnarx.baselines`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -61,12 +77,14 @@ from ..plants import make_plant
 from ..plants.base import Plant
 from ..plants.callable import CallablePlant
 from ..signals import filtered_noise, triangle
-from .result import LoopDesign, LoopVerification, TuningRecord
-from .simulate import run_loop
+from .result import DesignInputs, LoopDesign, LoopVerification, TuningRecord
+from .simulate import rate_limited, run_loop
 
-__all__ = ["DesignedLoop", "design_loop", "designed_loop", "loop_input"]
+__all__ = ["DesignedLoop", "design_loop", "design_variant", "designed_loop", "loop_input",
+           "prepare_design"]
 
 STRUCTURES = ("series", "feedforward")
+SIGN_MODES = ("consistent", "previous")
 GOALS = ("no-overshoot", "phase-margin", "time-constant")
 #: Verification step levels as fractions of the reachable output range.
 VERIFY_LEVELS = (0.5, 0.8, 0.2, 0.6, 0.4, 0.7, 0.3)
@@ -74,6 +92,8 @@ VERIFY_LEVELS = (0.5, 0.8, 0.2, 0.6, 0.4, 0.7, 0.3)
 TUNE_LEVELS = (0.35, 0.65, 0.45)
 #: Ripple above this (% of the step size) after settling counts as a limit cycle.
 RIPPLE_LIMIT_PCT = 1.0
+#: Tuning trials at most (goal "no-overshoot").
+TUNE_TRIALS = 8
 SINE_AMPLITUDE = 0.35
 SINE_HZ = 2.0
 PREROLL_S = 0.5
@@ -209,12 +229,14 @@ def _u_rest(lo: float, hi: float) -> float:
 class _Loop:
     """What a verification run needs: plant, structure, compensator factory, limits."""
 
-    def __init__(self, plant, structure, model, lo, hi, y_range, fs, max_step=np.inf):
-        self.plant, self.structure, self.model = plant, structure, model
+    def __init__(self, plant, structure, make_compensator, lo, hi, y_range, fs,
+                 max_step=np.inf):
+        self.plant, self.structure = plant, structure
+        self.make_compensator = make_compensator
         self.max_step = max_step
         self.lo, self.hi, self.fs = lo, hi, fs
         self.y_lo, self.y_hi = y_range
-        self.pid_limits = _pid_limits(structure, model is not None, lo, hi, y_range)
+        self.pid_limits = _pid_limits(structure, make_compensator is not None, lo, hi, y_range)
 
     def ramp_samples(self) -> float:
         """Samples the reference prefilter needs to cross the output range."""
@@ -223,9 +245,9 @@ class _Loop:
         return (self.y_hi - self.y_lo) / self.max_step
 
     def compensator(self):
-        if self.model is None:
+        if self.make_compensator is None:
             return None
-        return InverseCompensator(self.model, u_min=self.lo, u_max=self.hi)
+        return self.make_compensator()
 
     def run(self, reference: np.ndarray, gains: PIDGains) -> LoopResult:
         span = self.y_hi - self.y_lo
@@ -294,7 +316,7 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
     trials = []
     best = None
     tc = theta
-    for _ in range(8):
+    for _ in range(TUNE_TRIALS):
         # a limit cycle asks for a slower PI (τ_c doubled); an overshoot, with a reference
         # prefilter, for a slower reference (its rate halved: with an inverse the overshoot
         # comes mostly from the feed-forward of fast reference changes), else a slower PI
@@ -304,16 +326,18 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
         worst = max((s.overshoot_pct for s in q), default=math.inf)
         ripple = max((s.ripple_pct for s in q), default=math.inf)
         trials.append((float(tc), float(loop.max_step), float(worst)))
-        ok = worst <= max_overshoot - 1.0 and ripple <= RIPPLE_LIMIT_PCT
-        if best is None or ok or worst < best[2]:
-            best = (gains, tc, worst, loop.max_step)
+        cycles = not ripple <= RIPPLE_LIMIT_PCT
+        ok = worst <= max_overshoot - 1.0 and not cycles
+        # the best trial: one without a limit cycle first, then the least overshoot
+        if best is None or ok or (cycles, worst) < (best[4], best[2]):
+            best = (gains, tc, worst, loop.max_step, cycles)
         if ok:
             break
-        if ripple <= RIPPLE_LIMIT_PCT and math.isfinite(loop.max_step):
+        if not cycles and math.isfinite(loop.max_step):
             loop.max_step *= 0.5
         else:
             tc *= 2.0
-    gains, tc, worst, loop.max_step = best
+    gains, tc, worst, loop.max_step, _ = best
     pm, gm, wc = _margins(gains, tf)
     met = worst <= max_overshoot - 1.0
     rate = "" if not math.isfinite(loop.max_step) else (
@@ -351,6 +375,159 @@ def _verify(loop: _Loop, gains: PIDGains, tau_cl: float) -> LoopVerification:
 # ----------------------------------------------------------------------------- the call
 
 
+def prepare_design(
+    plant_or_data: Any,
+    *,
+    u_min: float | None = None,
+    u_max: float | None = None,
+    fs: float | None = None,
+    seed: int = 0,
+    identification_s: float = 20.0,
+    identify: bool = True,
+    n_workers: int | None = None,
+) -> DesignInputs:
+    """Stages 1–2 and what every loop variant shares: ranges, plant TF, identified model.
+
+    :func:`design_loop` is ``prepare_design`` followed by :func:`design_variant`; call the
+    two yourself to design several variants (structures, sign modes, other compensators) on
+    one identification.
+
+    Parameters
+    ----------
+    plant_or_data, u_min, u_max, fs, seed, identification_s
+        As :func:`design_loop`.
+    identify : bool
+        ``False``: skip the identification for compensation (enough for loops without the
+        NARX inverse; the excitation record is still made). Recorded data always identify.
+    n_workers : int, optional
+        Processes of the identification's structure search
+        (:func:`~hystnarx.inverse.identify_for_compensation`; default: every core).
+
+    Returns
+    -------
+    DesignInputs
+    """
+    seed = int(check_scalar(seed, "seed", integer=True, nonnegative=True))
+    identification_s = check_scalar(identification_s, "identification_s", positive=True)
+    plant, data, fs, lo, hi = _resolve(plant_or_data, fs, u_min, u_max)
+    notes: list[str] = []
+    times: dict[str, float] = {}
+    t = time.perf_counter()
+    if data is None:
+        u_id, y_id = _excite(plant, lo, hi, fs, identification_s, seed * 1000 + 1)
+    else:
+        u_id, y_id = data
+    times["excitation_s"] = time.perf_counter() - t
+    ident = None
+    if identify or plant is None:
+        t = time.perf_counter()
+        ident = identify_for_compensation(u_id, y_id, input_range=(lo, hi), seed=seed,
+                                          n_workers=n_workers)
+        times["identification_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    if plant is None:
+        model = ident.model
+        plant = model.as_plant(y_id[: model.max_lag] if model.max_lag else None, fs=fs)
+        notes.append("recorded data: the identified model stands in for the plant in the "
+                     "compensated-system identification and the verification")
+        y_range = tuple(float(v) for v in np.percentile(y_id, [1, 99]))
+    else:
+        y_range = _output_range(plant, lo, hi, fs)
+    times["output_range_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    plant_tf = _plant_tf(plant, lo, hi, fs, seed)
+    times["plant_tf_s"] = time.perf_counter() - t
+    return DesignInputs(plant=plant, fs=float(fs), input_range=(float(lo), float(hi)),
+                        output_range=(float(y_range[0]), float(y_range[1])), u_id=u_id,
+                        y_id=y_id, ident=ident, plant_tf=plant_tf, seed=seed,
+                        notes=tuple(notes), timings=times)
+
+
+def design_variant(
+    inputs: DesignInputs,
+    *,
+    structure: str = "series",
+    compensator: str | Callable[[float, float], Any] | None = "narx",
+    compensator_source: str | None = None,
+    sign_mode: str = "consistent",
+    goal: str = "no-overshoot",
+    phase_margin: float = 60.0,
+    tau_c: float | None = None,
+    max_overshoot_pct: float = 5.0,
+) -> LoopDesign:
+    """Stages 3–5 for one loop variant on the shared :class:`DesignInputs`.
+
+    Parameters
+    ----------
+    inputs : DesignInputs
+        From :func:`prepare_design`.
+    structure : {"series", "feedforward"}
+        As :func:`design_loop`.
+    compensator : "narx", None or callable
+        ``"narx"``: the analytical inverse (eq. 16) of the identified model; ``None``: no
+        compensator (the PID alone, tuned on the plant's TF); a callable
+        ``make(u_min, u_max)`` returning a fresh compensator with the loop interface of
+        :class:`~hystnarx.inverse.InverseCompensator` (``lead``, ``reset``, ``step``,
+        ``compiled``, ``compensate``), e.g.
+        :meth:`hystnarx.baselines.PrandtlIshlinskiiModel.loop_compensator`.
+    compensator_source : str, optional
+        What the callable compensator is (recorded as ``model_source``).
+    sign_mode : {"consistent", "previous"}
+        Sign mode of the NARX inverse (:class:`~hystnarx.inverse.InverseCompensator`).
+    goal, phase_margin, tau_c, max_overshoot_pct
+        As :func:`design_loop`.
+
+    Returns
+    -------
+    LoopDesign
+        ``timings`` holds the shared stages' times and this variant's ``design_s``.
+    """
+    structure = check_choice(structure, "structure", STRUCTURES)
+    goal = check_choice(goal, "goal", GOALS)
+    sign_mode = check_choice(sign_mode, "sign_mode", SIGN_MODES)
+    check_scalar(phase_margin, "phase_margin", positive=True, high=90.0)
+    max_overshoot_pct = check_scalar(max_overshoot_pct, "max_overshoot_pct", positive=True)
+    if not isinstance(inputs, DesignInputs):
+        raise InputError("inputs", f"must be DesignInputs (from prepare_design), got "
+                                   f"{type(inputs).__name__}")
+    lo, hi = inputs.input_range
+    model = None
+    if compensator == "narx":
+        if inputs.ident is None:
+            raise InputError("compensator", "'narx' needs inputs prepared with identify=True")
+        model = inputs.ident.model
+
+        def make(u_lo: float, u_hi: float) -> InverseCompensator:
+            # direction memory (a 16-bit converter step): without it a held input has
+            # sign(Δx) = 0 and the next small move of a sign(Δx) model asks for a jump, so
+            # the inverse holds while the PID integrates (stick-slip in the series loop)
+            return InverseCompensator(model, sign_mode=sign_mode, u_min=u_lo, u_max=u_hi,
+                                      dead_band="auto")
+
+        source = _ident_source(inputs.ident)
+    elif compensator is None:
+        make = None
+        source = "none" if inputs.ident is None else _ident_source(inputs.ident)
+    elif callable(compensator):
+        make, source = compensator, compensator_source or repr(compensator)
+    else:
+        raise InputError("compensator", f"must be 'narx', None or a callable, got "
+                                        f"{compensator!r}")
+    t = time.perf_counter()
+    design = _design(plant=inputs.plant, make=make, model=model, source=source,
+                     plant_tf=inputs.plant_tf, fs=inputs.fs, lo=lo, hi=hi,
+                     y_range=inputs.output_range, goal=goal, seed=inputs.seed,
+                     phase_margin=phase_margin, tau_c=tau_c, max_overshoot=max_overshoot_pct,
+                     notes=inputs.notes, structure=structure, sign_mode=sign_mode)
+    timings = {**inputs.timings, "design_s": time.perf_counter() - t}
+    return dataclasses.replace(design, timings=timings)
+
+
+def _ident_source(ident) -> str:
+    return (getattr(ident, "source", "hystnarx.inverse.identify_for_compensation") + "; "
+            + "; ".join(getattr(ident.report, "reasons", ())))
+
+
 def design_loop(
     plant_or_data: Any,
     *,
@@ -358,6 +535,7 @@ def design_loop(
     goal: str = "no-overshoot",
     compensate: bool = True,
     compare_uncompensated: bool = True,
+    sign_mode: str = "consistent",
     u_min: float | None = None,
     u_max: float | None = None,
     fs: float | None = None,
@@ -387,6 +565,8 @@ def design_loop(
         ``False``: the same procedure without the inverse (PID on the plant's TF).
     compare_uncompensated : bool
         Also run the procedure without the inverse and keep it as ``result.baseline``.
+    sign_mode : {"consistent", "previous"}
+        Sign mode of the inverse (:class:`~hystnarx.inverse.InverseCompensator`).
     u_min, u_max : float, optional
         Actuator range (default: the plant's ``input_range`` / ``u_min``, ``u_max``).
     fs : float, optional
@@ -417,34 +597,21 @@ def design_loop(
     """
     structure = check_choice(structure, "structure", STRUCTURES)
     goal = check_choice(goal, "goal", GOALS)
-    seed = int(check_scalar(seed, "seed", integer=True, nonnegative=True))
+    sign_mode = check_choice(sign_mode, "sign_mode", SIGN_MODES)
     check_scalar(phase_margin, "phase_margin", positive=True, high=90.0)
-    max_overshoot_pct = check_scalar(max_overshoot_pct, "max_overshoot_pct", positive=True)
-    identification_s = check_scalar(identification_s, "identification_s", positive=True)
-    plant, data, fs, lo, hi = _resolve(plant_or_data, fs, u_min, u_max)
-    notes: list[str] = []
-    if data is None:
-        u_id, y_id = _excite(plant, lo, hi, fs, identification_s, seed * 1000 + 1)
-    else:
-        u_id, y_id = data
-    ident = identify_for_compensation(u_id, y_id, input_range=(lo, hi), seed=seed)
-    model = ident.model
-    if plant is None:
-        plant = model.as_plant(y_id[: model.max_lag] if model.max_lag else None, fs=fs)
-        notes.append("recorded data: the identified model stands in for the plant in the "
-                     "compensated-system identification and the verification")
-        y_range = tuple(float(v) for v in np.percentile(y_id, [1, 99]))
-    else:
-        y_range = _output_range(plant, lo, hi, fs)
-    plant_tf = _plant_tf(plant, lo, hi, fs, seed)
-    kw = dict(plant=plant, ident=ident, plant_tf=plant_tf, fs=fs, lo=lo, hi=hi,
-              y_range=y_range, goal=goal,
-              seed=seed, phase_margin=phase_margin, tau_c=tau_c,
-              max_overshoot=max_overshoot_pct, notes=notes)
-    design = _design(structure=structure, compensated=bool(compensate), **kw)
+    check_scalar(max_overshoot_pct, "max_overshoot_pct", positive=True)
+    inputs = prepare_design(plant_or_data, u_min=u_min, u_max=u_max, fs=fs, seed=seed,
+                            identification_s=identification_s)
+    kw = dict(structure=structure, goal=goal, phase_margin=phase_margin, tau_c=tau_c,
+              max_overshoot_pct=max_overshoot_pct)
+    design = design_variant(inputs, compensator="narx" if compensate else None,
+                            sign_mode=sign_mode, **kw)
     if compensate and compare_uncompensated:
-        base = _design(structure=structure, compensated=False, **{**kw, "notes": []})
-        design = LoopDesign(**{**design.__dict__, "baseline": base})
+        base = design_variant(dataclasses.replace(inputs, notes=()), compensator=None, **kw)
+        design = dataclasses.replace(design, baseline=base)
+    if isinstance(plant_or_data, str):
+        # what a robustness sweep of the design varies (hystnarx.sweep.LoopSpec.from_design)
+        design = dataclasses.replace(design, plant_name=plant_or_data)
     return design
 
 
@@ -478,12 +645,43 @@ def _reference_rate_limit(plant_tf, lo: float, hi: float) -> float:
     return SLEW_FRACTION * abs(f.gain) * (hi - lo) / f.time_constant
 
 
-def _design(*, plant, ident, plant_tf, fs, lo, hi, y_range, goal, seed, phase_margin, tau_c,
-            max_overshoot, notes, structure, compensated) -> LoopDesign:
+#: Largest share of the compensator's inputs at an actuator limit in the excitation of the
+#: compensated system (series structure): beyond it the TF fits the saturation.
+MAX_CLIPPED = 0.05
+
+
+def _within_actuator(r: np.ndarray, loop: _Loop, span: float):
+    """The series TF excitation, rate-limited until the inverse mostly stays in range.
+
+    Used when no TF fits the first excitation: the inverse cancels the plant's lag, so an
+    excitation in the plant's band may ask for inputs beyond the actuator range, and a
+    saturated compensator is not the linear system the PID will see. The excitation's rate
+    is limited, from the reference prefilter's rate
+    (or one output span per sample) and halved up to 8 times, until at most
+    ``MAX_CLIPPED`` of the inputs sit at a limit. Returns ``(r, u, note)``.
+    """
+    lo, hi = loop.lo, loop.hi
+    rate = loop.max_step if math.isfinite(loop.max_step) else span
+    tol = 1e-9 * (hi - lo)
+    for _ in range(9):
+        r_lim = rate_limited(r, rate)
+        u = loop.compensator().compensate(r_lim)
+        clipped = float(np.mean((u <= lo + tol) | (u >= hi - tol)))
+        if clipped <= MAX_CLIPPED:
+            break
+        rate *= 0.5
+    return r_lim, u, (f"the compensated system was excited with its rate limited to "
+                      f"{rate:.3g} per sample ({100 * clipped:.1f} % of the inputs at an "
+                      "actuator limit)")
+
+
+def _design(*, plant, make, model, source, plant_tf, fs, lo, hi, y_range, goal, seed,
+            phase_margin, tau_c, max_overshoot, notes, structure, sign_mode) -> LoopDesign:
     notes = list(notes)
-    model = ident.model if compensated else None
+    compensated = make is not None
     max_step = _reference_rate_limit(plant_tf.tf, lo, hi) if compensated else np.inf
-    loop = _Loop(plant, structure, model, lo, hi, y_range, fs, max_step)
+    loop = _Loop(plant, structure, (lambda: make(lo, hi)) if compensated else None, lo, hi,
+                 y_range, fs, max_step)
     y_lo, y_hi = y_range
     span = y_hi - y_lo
     if compensated and structure == "series":
@@ -496,7 +694,15 @@ def _design(*, plant, ident, plant_tf, fs, lo, hi, y_range, goal, seed, phase_ma
         y0 = plant.reset() if isinstance(plant, CallablePlant) else float(plant.compiled().y0)
         r, pre = _with_preroll(np.clip(ex.signal(seed * 1000 + 5), y_lo, y_hi), y0, fs)
         y = plant.simulate(comp.compensate(r))
-        tf_res = _identify_loop_tf(loop_input(r, lead)[pre:], y[pre:], fs, float(lead))
+        try:
+            tf_res = _identify_loop_tf(loop_input(r, lead)[pre:], y[pre:], fs, float(lead))
+        except HystnarxError:
+            # a saturated inverse is not the linear system the PID will see: excite again
+            # with the reference's rate limited until the inverse mostly stays in range
+            r, u, note = _within_actuator(r, loop, span)
+            notes.append(note)
+            y = plant.simulate(u)
+            tf_res = _identify_loop_tf(loop_input(r, lead)[pre:], y[pre:], fs, float(lead))
     else:
         lead = loop.compensator().lead if compensated else 0
         tf_res = plant_tf
@@ -510,11 +716,9 @@ def _design(*, plant, ident, plant_tf, fs, lo, hi, y_range, goal, seed, phase_ma
         notes.append("the loop diverged in verification")
     return LoopDesign(
         structure=structure, compensated=compensated, fs=fs, input_range=(lo, hi),
-        output_range=(float(y_lo), float(y_hi)), model=model,
-        model_source=getattr(ident, "source", "hystnarx.inverse.identify_for_compensation")
-        + "; " + "; ".join(getattr(ident.report, "reasons", ())),
+        output_range=(float(y_lo), float(y_hi)), model=model, model_source=source,
         lead=int(lead), tf=tf, tf_nrmse=float(tf_res.nrmse_), tuning=tuning,
-        verification=ver, warnings=tuple(notes), seed=seed)
+        verification=ver, warnings=tuple(notes), seed=seed, sign_mode=sign_mode, runner=loop)
 
 
 class DesignedLoop(NamedTuple):
@@ -562,7 +766,7 @@ def designed_loop(design: LoopDesign) -> DesignedLoop:
         raise InputError("design", f"must be a LoopDesign, got {type(design).__name__}")
     lo, hi = design.input_range
     limits = _pid_limits(design.structure, design.compensated, lo, hi, design.output_range)
-    comp = None if design.model is None else InverseCompensator(design.model, u_min=lo,
-                                                                u_max=hi)
+    comp = None if design.model is None else InverseCompensator(
+        design.model, sign_mode=design.sign_mode, u_min=lo, u_max=hi, dead_band="auto")
     return DesignedLoop(_pid(design.gains, limits), comp, float(design.tuning.reference_rate),
                         _u_rest(lo, hi), design.structure)
