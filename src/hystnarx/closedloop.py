@@ -140,24 +140,32 @@ def _loop_kernel(
 ):  # pragma: no cover - compiled (template of _loop_kernel_for)
     # One comparison per stage and sample: ``abs(x) < inf`` is False for NaN and ±inf.
     # The return value encodes where the loop stopped (see _STAGES): -1 = ran through.
-    # feedforward: u_k = inverse(ahead_k) + PID; else u_k = inverse(PID) (Fig. 5).
+    # feedforward: u_k = inverse(ahead_k) + PID, the PID limited each sample to the part of
+    # the actuator range the feed-forward leaves (pid_params[5:7], a copy: its anti-windup
+    # then acts when the sum saturates); else u_k = inverse(PID) (Fig. 5).
     n = reference.shape[0]
     y[0] = y0
     for k in range(n):
         ym[k] = y[k] + noise[k]
+        uff = 0.0
+        if feedforward:
+            uff = _inv_step(inv_params, inv_state, ahead[k], ym[k])
+            if not (abs(uff) < np.inf):
+                u[k] = uff
+                return _STAGE_CODES * k + _INVERSE
+            pid_params[5] = u_min - uff
+            pid_params[6] = u_max - uff
         vk = _pid_step(pid_params, pid_state, reference[k], ym[k])
         v[k] = vk
         if not (abs(vk) < np.inf):
             return _STAGE_CODES * k + _PID
         if feedforward:
-            uk = _inv_step(inv_params, inv_state, ahead[k], ym[k])
+            uk = uff + vk
         else:
             uk = _inv_step(inv_params, inv_state, vk, ym[k])
-        if not (abs(uk) < np.inf):
-            u[k] = uk
-            return _STAGE_CODES * k + _INVERSE
-        if feedforward:
-            uk += vk
+            if not (abs(uk) < np.inf):
+                u[k] = uk
+                return _STAGE_CODES * k + _INVERSE
         if uk > u_max:
             uk = u_max
         elif uk < u_min:

@@ -119,6 +119,9 @@ class LoopSpec:
         is ``u = inverse(r) + PID(r − y)`` (:func:`~hystnarx.closedloop.closed_loop`).
     sign_mode : {"consistent", "previous"}
         Sign resolution of the inverse (``docs/inverse.md``).
+    dead_band : float or "auto"
+        The inverse's direction memory (:class:`~hystnarx.inverse.InverseCompensator`;
+        ``design_loop`` uses ``"auto"``); 0: off.
     noise_rms : float
         RMS of the measurement noise (output units); each variant has its own seed.
     compensated_limits : (float, float) or None
@@ -150,6 +153,7 @@ class LoopSpec:
     plant_params: Mapping[str, Any] = field(default_factory=dict)
     structure: str = "series"
     sign_mode: str = "consistent"
+    dead_band: float | str = 0.0
     noise_rms: float = 0.0
     compensated_limits: tuple[float, float] | None = None
     compare_uncompensated: bool = True
@@ -181,6 +185,9 @@ class LoopSpec:
         object.__setattr__(self, "plant_params", dict(self.plant_params))
         check_choice(self.structure, "structure", STRUCTURES)
         check_choice(self.sign_mode, "sign_mode", ("consistent", "previous"))
+        if self.dead_band != "auto":
+            object.__setattr__(self, "dead_band",
+                               check_scalar(self.dead_band, "dead_band", nonnegative=True))
         object.__setattr__(self, "noise_rms",
                            check_scalar(self.noise_rms, "noise_rms", nonnegative=True))
         if self.compensated_limits is not None:
@@ -254,6 +261,8 @@ class LoopSpec:
             fs=design.fs,
             plant_params=kwargs,
             structure=design.structure,
+            sign_mode=design.sign_mode,
+            dead_band="auto" if comp else 0.0,  # the direction memory of design_loop
             noise_rms=noise_rms,
             compensated_limits=design.pid_limits if comp else None,
             compare_uncompensated=bool(compare_uncompensated) or not comp,
@@ -313,7 +322,7 @@ class LoopSpec:
         if self.model is None:
             raise InputError("model", "the spec has no model to derive an inverse from")
         return InverseCompensator(self.model, sign_mode=self.sign_mode, u_min=self.u_min,
-                                  u_max=self.u_max)
+                                  u_max=self.u_max, dead_band=self.dead_band)
 
 
 def _check_rate(value: Any, name: str) -> float:
