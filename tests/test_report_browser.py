@@ -159,6 +159,7 @@ def test_probe_detects_broken_images_and_console_errors(tmp_path):
     assert "undefinedFunction" in joined
 
 
+@pytest.mark.slow  # a reproduce run (~15 s); test_report_loads_in_chromium covers the page
 def test_reproduce_report_loads_in_chromium(tmp_path):
     """The report written by ``hystnarx reproduce`` (short configuration) in the browser."""
     from hystnarx.experiments import ReproduceConfig, reproduce
