@@ -293,6 +293,19 @@ def term_product(S, n_rows, k, t, value, table):  # pragma: no cover - compiled
 
 
 @njit(cache=True, inline="always")
+def shift_in_output(state, c, n_rows, m, y):  # pragma: no cover - compiled
+    """Shift a flat signal window (newest sample at ``c``) back one sample and write output
+    ``y`` with its sign rows (sign Δy, sign y) as the newest sample; input rows zeroed."""
+    for i in range(c):
+        state[i] = state[i + n_rows]
+    for r in range(n_rows):
+        state[c + r] = 0.0
+    state[c + OUTPUT_ROW] = y
+    state[c + sign_doutput_row(m)] = sign(y - state[c - n_rows + OUTPUT_ROW])
+    state[c + sign_output_row(m)] = sign(y)
+
+
+@njit(cache=True, inline="always")
 def model_output(S, n_rows, k, coef, table):  # pragma: no cover - compiled
     """``Σ_t θ_t ψ_t`` at sample ``k`` (eq. 3) of the flat signal matrix ``S``."""
     acc = 0.0
@@ -472,11 +485,5 @@ def narx_step(params, state, u):  # pragma: no cover - compiled
         state[c + sign_dinput_row(m, 1)] = sign(u - state[c - R + x_row])
     state[c + sign_input_row(m, 1)] = sign(u)
     acc = model_output(state, R, W, coef, table)  # sample k + 1 = W: factor (row, lag) at W - lag
-    for i in range(c):
-        state[i] = state[i + R]
-    for r in range(R):
-        state[c + r] = 0.0
-    state[c + OUTPUT_ROW] = acc
-    state[c + sign_doutput_row(m)] = sign(acc - state[c - R + OUTPUT_ROW])
-    state[c + sign_output_row(m)] = sign(acc)
+    shift_in_output(state, c, R, m, acc)
     return acc

@@ -61,9 +61,9 @@ from .lowered import (
     n_signal_rows,
     pack_terms,
     packed_terms_size,
+    shift_in_output,
     sign,
     sign_dinput_row,
-    sign_doutput_row,
     sign_input_row,
     sign_output_row,
     term_product,
@@ -155,13 +155,7 @@ def rls_observe(params, state, y):  # pragma: no cover - compiled
             state[w * rows + OUTPUT_ROW] = y
             state[w * rows + sign_output_row(m)] = sign(y)
     else:
-        for i in range(c):
-            state[i] = state[i + rows]
-        for r in range(rows):
-            state[c + r] = 0.0
-        state[c + OUTPUT_ROW] = y
-        state[c + sign_doutput_row(m)] = sign(y - state[c - rows + OUTPUT_ROW])
-        state[c + sign_output_row(m)] = sign(y)
+        shift_in_output(state, c, rows, m, y)
     state[o_sc + S_K] = k + 1.0
 
 
