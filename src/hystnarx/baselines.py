@@ -59,10 +59,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import scipy
 from numba import njit
 from numpy.typing import ArrayLike
 from scipy.optimize import least_squares, lsq_linear
-from scipy.signal import lfilter
 
 from ._validation import as_signal, check_choice, check_same_length, check_scalar
 from .compiled import CompiledStep
@@ -421,7 +421,7 @@ def _output_error_problem(P: np.ndarray, y: np.ndarray, p: int, T: np.ndarray):
         af, bf, wf, off = unpack(x)
         if unstable(af):
             return np.full(y.size, big)
-        return lfilter(bf, af, P @ wf) + off - y
+        return scipy.signal.lfilter(bf, af, P @ wf) + off - y
 
     def shift(x, j):
         return np.r_[np.zeros(j), x[:x.size - j]]
@@ -432,14 +432,14 @@ def _output_error_problem(P: np.ndarray, y: np.ndarray, p: int, T: np.ndarray):
         if unstable(af):
             return J
         v = P @ wf
-        g = lfilter([1.0], af, v)
-        h = lfilter([1.0], af, lfilter(bf, af, v))
+        g = scipy.signal.lfilter([1.0], af, v)
+        h = scipy.signal.lfilter([1.0], af, scipy.signal.lfilter(bf, af, v))
         gp = shift(g, p)
         for j in range(1, p + 1):
             J[:, j - 1] = gp - shift(h, j)
         for j in range(1, p):
             J[:, p + j - 1] = shift(g, j) - gp
-        J[:, 2 * p - 1:2 * p - 1 + m] = lfilter(bf, af, PT, axis=0)
+        J[:, 2 * p - 1:2 * p - 1 + m] = scipy.signal.lfilter(bf, af, PT, axis=0)
         J[:, -1] = 1.0
         return J
 
@@ -588,7 +588,7 @@ class PrandtlIshlinskiiModel:
         self.b_ = b
         self.offset_ = offset
         self.equation_rmse_ = float(res)
-        sim = lfilter(b, a, P @ w) + offset
+        sim = scipy.signal.lfilter(b, a, P @ w) + offset
         if not np.all(np.isfinite(sim)):
             raise NotInvertibleError("the identified lag is unstable")
         self.rmse_ = float(np.sqrt(np.mean((sim - y) ** 2)))
@@ -673,7 +673,7 @@ class PrandtlIshlinskiiModel:
     def predict(self, u: ArrayLike) -> np.ndarray:
         """Free-run output for the input ``u`` from rest: ``y = G(q) Γ[u] + offset``."""
         v = self.hysteresis_output(u)
-        return lfilter(self.b_, self.a_, v) + self.offset_
+        return scipy.signal.lfilter(self.b_, self.a_, v) + self.offset_
 
     def inverse(self, *, u_min: float = -np.inf, u_max: float = np.inf) -> PIInverseCompensator:
         """Kuhnen's inverse of the static part as a feed-forward compensator.

@@ -18,8 +18,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+import scipy
 from numpy.typing import ArrayLike
-from scipy.signal import fftconvolve, firwin
 
 from ._validation import as_signal, check_choice, check_scalar, make_rng
 from .errors import InputError
@@ -85,7 +85,7 @@ def fir_lowpass(*, fs: float, cutoff: float = 6.0, order: int | None = None) -> 
         order = 2 * math.ceil(4.0 * fs / cutoff)
     order = check_scalar(order, "order", integer=True, low=2, high=2**22)
     order += order % 2
-    return firwin(order + 1, cutoff, window="blackmanharris", fs=fs)
+    return scipy.signal.firwin(order + 1, cutoff, window="blackmanharris", fs=fs)
 
 
 def filtered_noise(
@@ -129,7 +129,7 @@ def filtered_noise(
     mean = check_scalar(mean, "mean")
     rng = make_rng(seed)
     white = rng.standard_normal(k + h.size - 1)
-    x = fftconvolve(white, h, mode="valid")
+    x = scipy.signal.fftconvolve(white, h, mode="valid")
     x = x - x.mean()
     sd = float(np.sqrt(np.mean(x * x)))
     if sd > 0:

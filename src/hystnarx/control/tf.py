@@ -35,9 +35,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
-import scipy.signal
+import scipy
 from numba import njit
 from numpy.typing import ArrayLike
 

@@ -44,7 +44,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-import scipy.optimize
+import scipy
 
 from .._validation import check_choice, check_scalar
 from ..errors import ConvergenceError, InputError

@@ -7,7 +7,6 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .. import plotting
 from .result import LoopDesign
 
 __all__ = ["DesignSection", "report_section"]
@@ -68,6 +67,8 @@ def report_section(design: LoopDesign, out_dir: str | os.PathLike | None = None,
         lines += ["", "Warnings:", *[f"- {w}" for w in d.warnings]]
     figs: dict[str, Path] = {}
     if out_dir is not None:
+        from .. import plotting  # matplotlib only when figures are drawn
+
         out = Path(out_dir)
         v = d.verification
         if v.step_run is not None:

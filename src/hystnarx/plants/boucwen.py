@@ -42,9 +42,9 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+import scipy
 from numba import njit
 from numpy.typing import ArrayLike
-from scipy.signal import firwin
 
 from .._validation import as_signal, check_choice, check_scalar
 from ..errors import ConvergenceError, DivergenceError, InputError
@@ -77,7 +77,7 @@ def _stage_factors(upsample: int) -> list[int]:
 
 def fir1(q: int) -> np.ndarray:
     """MATLAB ``fir1(30, 1/q)``: 31-tap Hamming-window low-pass, unit DC gain."""
-    return firwin(_N_TAPS, 1.0 / q, window="hamming")
+    return scipy.signal.firwin(_N_TAPS, 1.0 / q, window="hamming")
 
 
 @njit(cache=True)
