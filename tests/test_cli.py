@@ -70,6 +70,7 @@ def assert_eq13(model: dict) -> None:
 # =========================================================================== round trips
 
 
+@pytest.mark.slow  # the in-process round trips cover the same commands
 def test_round_trip_csv_subprocess(files: Path, tmp_path: Path) -> None:
     model_file = tmp_path / "model.json"
     res = one_json(run_cli(

@@ -160,6 +160,7 @@ def test_feedforward_structure_on_the_development_backlash():
     assert v.sine_rmse < d.baseline.verification.sine_rmse
 
 
+@pytest.mark.slow
 def test_design_loop_on_a_python_plant_without_inverse():
     d = design_loop(FirstOrderPython(), u_min=-2.0, u_max=2.0, compensate=False,
                     identification_s=6.0)

@@ -32,6 +32,7 @@ def inputs():
     return prepare_design(_dev_plant(), seed=0, identification_s=6.0)
 
 
+@pytest.mark.slow
 def test_variants_share_one_identification(inputs):
     series = design_variant(inputs)
     prev = design_variant(inputs, structure="feedforward", sign_mode="previous")

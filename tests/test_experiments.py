@@ -95,6 +95,7 @@ def test_compensation_beats_no_compensation(quick_run):
     assert best < 0.3
 
 
+@pytest.mark.slow  # reproduce twice; design determinism stays in the default run
 def test_same_seed_same_metrics(quick_run, tmp_path):
     """`run` gives the typed ReproduceResult; metrics.json written from it on the same seed
     is byte-identical to the file `reproduce` wrote."""
