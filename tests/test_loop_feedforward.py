@@ -10,6 +10,7 @@ from hystnarx.design.simulate import run_loop
 from hystnarx.errors import InputError
 from hystnarx.narx.model import paper_model
 from hystnarx.plants import make_plant
+from hystnarx.plants.callable import CallablePlant
 
 
 def _reference(rng, n=1500, lo=-1.5, hi=1.5):
@@ -18,8 +19,25 @@ def _reference(rng, n=1500, lo=-1.5, hi=1.5):
     return r
 
 
+class _PythonTwin:
+    """A compiled plant stepped one Python call per sample (the CallablePlant path)."""
+
+    def __init__(self, plant):
+        self.plant, self.fs = plant, plant.fs
+
+    def reset(self):
+        self.c = self.plant.compiled()
+        return float(self.c.y0)
+
+    def step(self, u):
+        return float(self.c.step(self.c.params, self.c.state, u))
+
+
+@pytest.mark.parametrize("structure", ["feedforward", "series"])
 @pytest.mark.parametrize("case", range(4))
-def test_feedforward_equals_the_design_loop(case):
+def test_compiled_loop_equals_the_python_plant_loop(case, structure):
+    # design.run_loop runs compiled plants through closed_loop and a Python plant in its own
+    # per-sample loop: the two must be the same arithmetic, in both structures
     rng = np.random.default_rng(case)
     model = paper_model()
     plants = [model.as_plant(), hx.HystereticCircuit(preset="paper-dynamics"),
@@ -27,15 +45,20 @@ def test_feedforward_equals_the_design_loop(case):
     plant = plants[case]
     r = _reference(rng)
     kp, ki = rng.uniform(0.05, 0.4), rng.uniform(0.01, 0.1)
-    a = closed_loop(plant, r, pid=PID(kp, ki, dt=1.0, u_min=-4, u_max=4),
-                    compensator=hx.InverseCompensator(model, u_min=-10, u_max=10),
-                    structure="feedforward", u_min=-10, u_max=10, limit=1e6)
-    b = run_loop(plant, r, pid=PID(kp, ki, dt=1.0, u_min=-4, u_max=4),
-                 compensator=hx.InverseCompensator(model, u_min=-10, u_max=10),
-                 structure="feedforward", u_min=-10, u_max=10, limit=1e6)
+    limits = (-4, 4) if structure == "feedforward" else (-10, 10)
+    runs = []
+    for p in (plant, CallablePlant(_PythonTwin(plant), u_min=-10, u_max=10)):
+        runs.append(run_loop(p, r, pid=PID(kp, ki, dt=1.0, u_min=limits[0], u_max=limits[1]),
+                             compensator=hx.InverseCompensator(model, u_min=-10, u_max=10),
+                             structure=structure, u_min=-10, u_max=10, limit=1e6))
+    a, b = runs
     np.testing.assert_array_equal(a.y, b.y)
     np.testing.assert_array_equal(a.u, b.u)
     np.testing.assert_array_equal(a.v, b.v)
+    direct = closed_loop(plant, r, pid=PID(kp, ki, dt=1.0, u_min=limits[0], u_max=limits[1]),
+                         compensator=hx.InverseCompensator(model, u_min=-10, u_max=10),
+                         structure=structure, u_min=-10, u_max=10, limit=1e6)
+    np.testing.assert_array_equal(direct.u, a.u)
 
 
 def test_feedforward_without_feedback_is_the_inverse_along_the_reference():

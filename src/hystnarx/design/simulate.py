@@ -10,19 +10,17 @@
   integrator winds up on a saturated feed-forward and the output overshoots after it).
 * without an inverse: ``u_k = PID(r_k, y_k)``.
 
-Compiled plants run in one numba kernel with the three blocks bound at compile time (as
-:func:`hystnarx.closedloop.closed_loop`); a :class:`~hystnarx.plants.callable.CallablePlant`
-runs one Python call of its ``step`` per sample, the controller's blocks still compiled.
+Compiled plants run in :func:`hystnarx.closedloop.closed_loop` (one numba kernel, cached on
+disk); a :class:`~hystnarx.plants.callable.CallablePlant` runs one Python call of its
+``step`` per sample here, the controller's blocks still compiled, with the same arithmetic.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from numba import njit
 
-from ..closedloop import LoopResult
+from ..closedloop import LoopResult, closed_loop
 from ..control.pid import PID
 from ..errors import DivergenceError
 from ..inverse import InverseCompensator
@@ -30,52 +28,6 @@ from ..plants.base import Plant
 from ..plants.callable import CallablePlant
 
 __all__ = ["rate_limited", "run_loop"]
-
-
-@njit(cache=True)
-def _no_inverse(params, state, v, y):  # pragma: no cover - compiled
-    return 0.0
-
-
-_KERNELS: dict[tuple[Any, Any, Any, bool], Any] = {}
-
-
-def _kernel_for(plant_step: Any, pid_step: Any, inv_step: Any, series: bool) -> Any:
-    key = (plant_step, pid_step, inv_step, series)
-    if key in _KERNELS:
-        return _KERNELS[key]
-
-    @njit
-    def kernel(pp, pst, y0, cp, cs, ip, ist, r, r_ahead, u_min, u_max, limit,
-               y, u, v):  # pragma: no cover - compiled
-        n = r.shape[0]
-        y[0] = y0
-        for k in range(n):
-            if series:
-                v[k] = pid_step(cp, cs, r[k], y[k])
-                uk = inv_step(ip, ist, v[k], y[k])
-            else:
-                # the PID's limits leave the feed-forward its share of the actuator range,
-                # so that its anti-windup acts when the sum saturates
-                uff = inv_step(ip, ist, r_ahead[k], y[k])
-                cp[5] = u_min - uff
-                cp[6] = u_max - uff
-                v[k] = pid_step(cp, cs, r[k], y[k])
-                uk = uff + v[k]
-            if uk > u_max:
-                uk = u_max
-            elif uk < u_min:
-                uk = u_min
-            u[k] = uk
-            yn = plant_step(pp, pst, uk)
-            if k + 1 < n:
-                y[k + 1] = yn
-                if not (abs(yn) <= limit):
-                    return k + 1
-        return -1
-
-    _KERNELS[key] = kernel
-    return kernel
 
 
 @njit(cache=True)
@@ -158,32 +110,22 @@ def run_loop(
     given = np.ascontiguousarray(reference, dtype=np.float64)
     r = rate_limited(given, max_step)
     n = r.shape[0]
-    python = isinstance(plant, CallablePlant)
-    y0 = plant.reset() if python else float(plant.compiled().y0)
+    if not isinstance(plant, CallablePlant):
+        res = closed_loop(plant, r, pid=pid, compensator=compensator, structure=structure,
+                          u_min=u_min, u_max=u_max, u_rest=u_rest, limit=limit)
+        return LoopResult(res.t, given, res.y, res.y.copy(), res.u, res.v,
+                          compensator is not None)
+    # the Python plant: the same arithmetic as closed_loop, one plant.step call per sample
+    y0 = plant.reset()
     series = structure == "series"
     if compensator is None:
         first, lead = u_rest, 0
     else:
         first, lead = (y0 if series else 0.0), compensator.lead
-        compensator.reset(y0, u0=min(max(u_rest, compensator.u_min), compensator.u_max))
+        compensator.reset(y0, u0=u_rest)
     r_ahead = np.concatenate([r[lead:], np.full(lead, r[-1])]) if lead else r
     pid.reset(first, r0=float(r[0]), y0=y0)
-    if python:
-        y, u, v = _python_loop(plant, pid, compensator, series or compensator is None, r,
-                               r_ahead, u_min, u_max, limit)
-    else:
-        cp = plant.compiled()
-        cpid = pid.compiled()
-        if compensator is None:
-            inv_step, ip, ist, series_k = _no_inverse, np.zeros(1), np.zeros(1), False
-        else:
-            ci = compensator.compiled()
-            inv_step, ip, ist, series_k = ci.step, ci.params, ci.state, series
-        y, u, v = np.empty(n), np.empty(n), np.empty(n)
-        kernel = _kernel_for(cp.step, cpid.step, inv_step, series_k)
-        bad = kernel(cp.params, cp.state, float(cp.y0), cpid.params, cpid.state, ip, ist, r,
-                     r_ahead, float(u_min), float(u_max), float(limit), y, u, v)
-        if bad >= 0:
-            raise DivergenceError(f"closed loop diverged at sample {bad}", sample=int(bad))
+    y, u, v = _python_loop(plant, pid, compensator, series or compensator is None, r,
+                           r_ahead, u_min, u_max, limit)
     t = np.arange(n) / plant.fs
     return LoopResult(t, given, y, y.copy(), u, v, compensator is not None)
