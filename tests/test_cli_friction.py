@@ -351,3 +351,9 @@ def test_prune_option_errors(noisy, capsys, extra, option) -> None:
     line = run_fails(capsys, "identify", path, "--input", "u", "--output", "y",
                      "--clusters", CLUSTERS, *extra)
     assert option in line
+
+
+def test_design_on_data_output_also_the_input(tmp_path: Path, capsys) -> None:
+    d = two_input_files(tmp_path)
+    line = run_fails(capsys, "design", "--data", d / "two.csv", "--input", "f", "--output", "f")
+    assert "the output column 'f' is also listed as an input" in line

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from ._base import _UI, _add_sampling, _check_out, _command, _fmt, _load
+from ._base import _UI, _add_sampling, _check_out, _command, _fmt, _load_columns
 
 
 def load_plant_spec(spec: str) -> Any:
@@ -92,7 +92,7 @@ def _run_design(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     if args.data is not None:
         if not (args.input and args.output):
             raise InputError("--input", "--data needs --input and --output columns")
-        rec = _load(args.data, [args.input, args.output], args)
+        rec = _load_columns(args.data, args, inputs=[args.input], output=args.output)
         target: Any = (rec.columns[args.input], rec.columns[args.output])
         fs = rec.fs if args.fs is None else args.fs
     else:
