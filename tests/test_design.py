@@ -200,7 +200,7 @@ ZOO_CASES = [
     pytest.param("prandtl-ishlinskii", "feedforward", marks=_missed(
         "9.7 % overshoot in verification (≤ 4 % on the tuning steps)")),
     pytest.param("bouc-wen-actuator", "feedforward", marks=_missed(
-        "8.8 % overshoot in verification (≤ 4 % on the tuning steps)")),
+        "13.8 % overshoot in verification (≤ 4 % on the tuning steps)")),
     pytest.param("backlash", "feedforward", marks=_missed(
         "7.7 % overshoot, and the reference prefilter slows the sine to the RMSE of the "
         "loop without the inverse")),

@@ -59,6 +59,8 @@ def test_compiled_loop_equals_the_python_plant_loop(case, structure):
                          compensator=hx.InverseCompensator(model, u_min=-10, u_max=10),
                          structure=structure, u_min=-10, u_max=10, limit=1e6)
     np.testing.assert_array_equal(direct.u, a.u)
+    # the PID's own limits hold; in the feed-forward loop they are only narrowed
+    assert np.all((a.v >= limits[0]) & (a.v <= limits[1]))
 
 
 def test_feedforward_without_feedback_is_the_inverse_along_the_reference():

@@ -140,11 +140,12 @@ def _loop_kernel(
 ):  # pragma: no cover - compiled (template of _loop_kernel_for)
     # One comparison per stage and sample: ``abs(x) < inf`` is False for NaN and ±inf.
     # The return value encodes where the loop stopped (see _STAGES): -1 = ran through.
-    # feedforward: u_k = inverse(ahead_k) + PID, the PID limited each sample to the part of
-    # the actuator range the feed-forward leaves (pid_params[5:7], a copy: its anti-windup
-    # then acts when the sum saturates); else u_k = inverse(PID) (Fig. 5).
+    # feedforward: u_k = inverse(ahead_k) + PID, the PID's own limits narrowed each sample
+    # to the part of the actuator range the feed-forward leaves (pid_params[5:7], a copy:
+    # its anti-windup then acts when the sum saturates); else u_k = inverse(PID) (Fig. 5).
     n = reference.shape[0]
     y[0] = y0
+    v_min, v_max = pid_params[5], pid_params[6]
     for k in range(n):
         ym[k] = y[k] + noise[k]
         uff = 0.0
@@ -153,8 +154,8 @@ def _loop_kernel(
             if not (abs(uff) < np.inf):
                 u[k] = uff
                 return _STAGE_CODES * k + _INVERSE
-            pid_params[5] = u_min - uff
-            pid_params[6] = u_max - uff
+            pid_params[5] = max(v_min, u_min - uff)
+            pid_params[6] = min(v_max, u_max - uff)
         vk = _pid_step(pid_params, pid_state, reference[k], ym[k])
         v[k] = vk
         if not (abs(vk) < np.inf):
@@ -323,8 +324,9 @@ def closed_loop(
         output is the output wanted ``lead`` samples ahead. ``"feedforward"``
         (feed-forward + feedback): ``u_k = inverse(r_{k+L}) + v_k`` with ``L`` the
         compensator's look-ahead (the reference's last value beyond its end); the PID
-        corrects what the inverse leaves on the error and starts at 0. Without a
-        compensator both are ``u_k = v_k``.
+        corrects what the inverse leaves on the error and starts at 0; its own limits are
+        narrowed each sample to ``[u_min − u_ff, u_max − u_ff]``, the room the
+        feed-forward ``u_ff`` leaves. Without a compensator both are ``u_k = v_k``.
 
     Returns
     -------

@@ -262,7 +262,7 @@ class LoopSpec:
             plant_params=kwargs,
             structure=design.structure,
             sign_mode=design.sign_mode,
-            dead_band="auto" if comp else 0.0,  # the direction memory of design_loop
+            dead_band=design.dead_band,
             noise_rms=noise_rms,
             compensated_limits=design.pid_limits if comp else None,
             compare_uncompensated=bool(compare_uncompensated) or not comp,

@@ -77,7 +77,13 @@ from ..plants import make_plant
 from ..plants.base import Plant
 from ..plants.callable import CallablePlant
 from ..signals import filtered_noise, triangle
-from .result import DesignInputs, LoopDesign, LoopVerification, TuningRecord
+from .result import (
+    INVERSE_DEAD_BAND,
+    DesignInputs,
+    LoopDesign,
+    LoopVerification,
+    TuningRecord,
+)
 from .simulate import rate_limited, run_loop
 
 __all__ = ["DesignedLoop", "design_loop", "design_variant", "designed_loop", "loop_input",
@@ -502,7 +508,7 @@ def design_variant(
             # sign(Δx) = 0 and the next small move of a sign(Δx) model asks for a jump, so
             # the inverse holds while the PID integrates (stick-slip in the series loop)
             return InverseCompensator(model, sign_mode=sign_mode, u_min=u_lo, u_max=u_hi,
-                                      dead_band="auto")
+                                      dead_band=INVERSE_DEAD_BAND)
 
         source = _ident_source(inputs.ident)
     elif compensator is None:
@@ -767,6 +773,7 @@ def designed_loop(design: LoopDesign) -> DesignedLoop:
     lo, hi = design.input_range
     limits = _pid_limits(design.structure, design.compensated, lo, hi, design.output_range)
     comp = None if design.model is None else InverseCompensator(
-        design.model, sign_mode=design.sign_mode, u_min=lo, u_max=hi, dead_band="auto")
+        design.model, sign_mode=design.sign_mode, u_min=lo, u_max=hi,
+        dead_band=design.dead_band)
     return DesignedLoop(_pid(design.gains, limits), comp, float(design.tuning.reference_rate),
                         _u_rest(lo, hi), design.structure)

@@ -22,6 +22,9 @@ __all__ = ["DesignInputs", "LoopDesign", "LoopVerification", "TuningRecord"]
 
 FILE_FORMAT = "hystnarx-loop-design"
 SCHEMA_VERSION = 1
+#: Direction memory of the design's inverse (``InverseCompensator(dead_band=…)``): a held
+#: input keeps its last direction, so a sign(Δx) model needs no jump at the next small move.
+INVERSE_DEAD_BAND = "auto"
 
 
 def _num(v: float) -> float | None:
@@ -170,6 +173,11 @@ class LoopDesign:
     @property
     def gains(self) -> PIDGains:
         return self.tuning.gains
+
+    @property
+    def dead_band(self) -> float | str:
+        """The inverse's direction memory in the designed loop (0.0 without an inverse)."""
+        return INVERSE_DEAD_BAND if self.compensated and self.model is not None else 0.0
 
     @property
     def pid_limits(self) -> tuple[float, float]:

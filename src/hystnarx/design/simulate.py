@@ -4,10 +4,11 @@
   output is the output wanted ``lead`` samples ahead (:mod:`hystnarx.closedloop`).
 * **feedforward** (feed-forward + feedback, as used for piezo stages):
   ``u_k = inverse(r_{k+lead}) + PID(r_k, y_k)``; the inverse linearises the plant along the
-  reference, the PID corrects what is left on the error. The PID's output limits are the
-  part of the actuator range the feed-forward leaves, ``[u_min − u_ff, u_max − u_ff]``,
-  set each sample, so that its anti-windup acts when the sum saturates (otherwise the
-  integrator winds up on a saturated feed-forward and the output overshoots after it).
+  reference, the PID corrects what is left on the error. The PID's own output limits are
+  narrowed to the part of the actuator range the feed-forward leaves,
+  ``[u_min − u_ff, u_max − u_ff]``, each sample, so that its anti-windup acts when the sum
+  saturates (otherwise the integrator winds up on a saturated feed-forward and the output
+  overshoots after it).
 * without an inverse: ``u_k = PID(r_k, y_k)``.
 
 Compiled plants run in :func:`hystnarx.closedloop.closed_loop` (one numba kernel, cached on
@@ -57,6 +58,7 @@ def _python_loop(plant: CallablePlant, pid, inv, series, r, r_ahead, u_min, u_ma
     y, u, v = np.empty(n), np.empty(n), np.empty(n)
     y[0] = plant.reset()
     c = pid.compiled()  # the same step as the compiled loop, limits set per sample
+    v_min, v_max = c.params[5], c.params[6]
     for k in range(n):
         if inv is None:
             v[k] = c.step(c.params, c.state, r[k], y[k])
@@ -66,7 +68,7 @@ def _python_loop(plant: CallablePlant, pid, inv, series, r, r_ahead, u_min, u_ma
             uk = inv.step(v[k], y=y[k])
         else:
             uff = inv.step(r_ahead[k], y=y[k])
-            c.params[5], c.params[6] = u_min - uff, u_max - uff
+            c.params[5], c.params[6] = max(v_min, u_min - uff), min(v_max, u_max - uff)
             v[k] = c.step(c.params, c.state, r[k], y[k])
             uk = uff + v[k]
         uk = min(max(uk, u_min), u_max)
