@@ -210,11 +210,9 @@ def test_steady_inverse_at_constant_reference(name):
 
 
 @pytest.mark.parametrize("name", [
-    pytest.param("prandtl-ishlinskii", marks=pytest.mark.xfail(
-        strict=True, reason="measured: a 4.5 V input jump when the PID-corrected reference "
-        "reverses sign(dy) of the chosen model (1026 LSB; 2135 without the error dead band) "
-        "(docs/inverse.md, 'A steady "
-        "inverse')")),
+    # 1026 LSB with output_dead_band=0: a 4.5 V input jump when the PID output turns back by
+    # 1e-6 V and reverses sign(dy) of the chosen model (regression: the output direction memory)
+    "prandtl-ishlinskii",
     # was 2.00 LSB (a quantisation limit cycle of the integrator over three ADC levels)
     # before the PID's error dead band of one ADC step
     "bouc-wen-actuator",
@@ -233,7 +231,8 @@ def test_closed_loop_ripple_at_constant_reference_below_2_lsb(name):
     daq = DAQ(make_plant(name), input_range=(lo, hi), output_range=(ylo - pad, yhi + pad),
               seed=3)
     lsb_y = (yhi - ylo + 2 * pad) / 65536
-    comp = InverseCompensator(cm.model, u_min=lo, u_max=hi, dead_band="auto")
+    comp = InverseCompensator(cm.model, u_min=lo, u_max=hi, dead_band="auto",
+                              output_dead_band="auto")
     pid = PID(0.0, 0.5 * plant.fs / 50.0, dt=1.0 / plant.fs, error_dead_band=lsb_y)
     res = closed_loop(daq, r, pid=pid, compensator=comp, u_min=lo, u_max=hi)
     tail = res.y[3 * n:]

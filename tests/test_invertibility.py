@@ -185,3 +185,64 @@ def test_a_law_that_only_fails_to_settle_is_reported_not_warned():
     assert nonminimum_phase_model() is not None
     bad = invertibility(nonminimum_phase_model(), x_range=(-5.0, 5.0))
     assert bad.failures and bad.failures[0] == bad.reasons[0]
+
+
+def play_like_model() -> PolynomialNARX:
+    """The model identify_for_compensation chose on the Prandtl–Ishlinskii plant: large
+    sign(Δy) terms, whose reversal asks for a 4.5 V input jump."""
+    return PolynomialNARX(
+        ["1", "y[k-1]", "y[k-2]", "x1[k-1]", "sign(dy[k-1])", "sign(dy[k-2])"],
+        [5.00487e-05, 1.95382, -0.955013, 0.00104588, 0.00234095, -0.00267512])
+
+
+def test_output_dead_band_keeps_exactness_when_reversals_exceed_it():
+    """Seeded random references, both output sources: the law with the output band is the
+    exact law bit for bit until the output the law reads makes a move within the band."""
+    from hystnarx.signals import filtered_noise
+
+    rng = np.random.default_rng(11)
+    for case in range(20):
+        src = "measured" if case % 2 else "reference"
+        r = 2.0 + 1.5 * filtered_noise(800, fs=1.0, cutoff=0.01, seed=int(rng.integers(1 << 30)))
+        y = r + 0.002 * rng.standard_normal(r.size) if src == "measured" else None
+        kw = {"u_min": 0.0, "u_max": 10.0, "output_source": src, "on_not_invertible": "ignore"}
+        band = 1e-6
+        u0 = InverseCompensator(play_like_model(), **kw).compensate(r, y=y)
+        u1 = InverseCompensator(play_like_model(), output_dead_band=band, **kw).compensate(r, y=y)
+        read = r if y is None else np.concatenate([y[:1], np.vstack([y[1:], r[1:]]).T.ravel()])
+        small = np.flatnonzero(np.abs(np.diff(read)) <= band)
+        first = small[0] // (1 if y is None else 2) if small.size else r.size
+        assert first > 10, case
+        np.testing.assert_array_equal(u0[:first], u1[:first], err_msg=str(case))
+        assert np.all(np.isfinite(u1))
+
+
+def test_output_dead_band_holds_the_direction_through_small_reversals():
+    """A reference that rises, then wanders by less than the band around a level: without the
+    band each turn of the wander flips sign(Δy) and the input jumps by 2·θ_s/θ_x ≈ 4.5 V;
+    with it the input moves by no more than the linear part of the law asks."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        level = rng.uniform(1.0, 3.0)
+        band = 1e-4
+        wander = level + 0.4 * band * np.cumsum(rng.choice([-1.0, 0.0, 1.0], 400)) / 20
+        wander = np.clip(wander, level - 0.45 * band, level + 0.45 * band)
+        r = np.concatenate([np.linspace(level - 1.0, level, 400), wander])
+        kw = {"u_min": -10.0, "u_max": 20.0, "on_not_invertible": "ignore"}
+        exact = InverseCompensator(play_like_model(), **kw).compensate(r)
+        held = InverseCompensator(play_like_model(), output_dead_band=band, **kw).compensate(r)
+        assert np.max(np.abs(np.diff(exact[400:]))) > 2.0  # the bug: branch jumps
+        assert np.max(np.abs(np.diff(held[400:]))) < 0.5
+        assert np.all(np.isfinite(held))
+
+
+def test_output_dead_band_validation_and_auto():
+    with pytest.raises(InputError, match="output_dead_band"):
+        InverseCompensator(paper_model(), output_dead_band=-1.0)
+    with pytest.raises(InputError, match="output_dead_band"):
+        InverseCompensator(paper_model(), output_dead_band="adc")
+    assert InverseCompensator(paper_model(), output_dead_band="auto").output_dead_band == 0.0
+    comp = InverseCompensator(play_like_model(), u_min=0.0, u_max=10.0,
+                              output_dead_band="auto", on_not_invertible="warn")
+    lo, hi = comp.invertibility_.y_range
+    assert comp.output_dead_band == pytest.approx((hi - lo) / 65536)

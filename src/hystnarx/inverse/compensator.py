@@ -100,6 +100,16 @@ class InverseCompensator:
         range, ``(u_max − u_min)/65536``, when both limits are finite, else 0. Default 0:
         the exact ``sign(Δx)`` of the model, which the model itself needs to hold a
         constant output (it creeps); input units.
+    output_dead_band : float or "auto"
+        Direction memory of the output increments that ``sign(Δy)`` terms read (the
+        references, or the measured outputs): the direction turns only when the output has
+        moved back from its last extreme by more than this band, as a play operator of that
+        width turns, and holds otherwise (also when ``Δy = 0``). In a loop, where a PID output
+        that settles wanders by a few converter steps, this keeps a model whose
+        ``sign(Δy)`` terms are large from jumping between its branches at a constant
+        reference. ``"auto"``: one 16-bit step of the output range of the invertibility
+        check (``invertibility_.y_range``), or 0 when there is none. Default 0: the exact
+        ``sign(Δy)``; output units.
     on_not_invertible : {"warn", "raise", "ignore"}
         What to do when :func:`~hystnarx.inverse.invertibility` gives a negative verdict
         (over ``[u_min, u_max]`` when both are finite; otherwise only the range-free check
@@ -144,6 +154,7 @@ class InverseCompensator:
         min_gain: float = 1e-9,
         min_step: float = 1e-12,
         dead_band: float | str = 0.0,
+        output_dead_band: float | str = 0.0,
         on_not_invertible: str = "warn",
     ) -> None:
         self.law_ = derive_inverse(model, input, sign_mode=sign_mode, output_source=output_source,
@@ -174,6 +185,7 @@ class InverseCompensator:
         self.invertibility_ = check_invertible(
             self.model, input=self.input, x_range=(self.u_min, self.u_max),
             action=on_not_invertible, stacklevel=3)
+        self.output_dead_band = self._output_band(output_dead_band)
         settings = {
             "u_min": self.u_min,
             "u_max": self.u_max,
@@ -181,12 +193,23 @@ class InverseCompensator:
             "rate_limit": math.inf if self.rate_limit is None else self.rate_limit,
             "min_step": self.min_step,
             "dead_band": self.dead_band,
+            "output_dead_band": self.output_dead_band,
         }
         self._params, self._rows, self._width = lower(self.law_, settings)
         self._n_other = self.model.n_inputs - 1
         self.flags_ = np.zeros(0, dtype=np.uint8)
         self.last_flag_ = InverseFlag.OK
         self.reset()
+
+    def _output_band(self, band: float | str) -> float:
+        if not isinstance(band, str):
+            return check_scalar(band, "output_dead_band", nonnegative=True)
+        if band != "auto":
+            raise InputError("output_dead_band", f"must be a number or 'auto', got {band!r}")
+        report = self.invertibility_
+        if report is None or not all(map(math.isfinite, report.y_range)):
+            return 0.0
+        return abs(report.y_range[1] - report.y_range[0]) / 65536.0
 
     # ----------------------------------------------------------------- state
     @property

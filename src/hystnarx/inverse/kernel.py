@@ -12,7 +12,8 @@ State vector: the history buffer ``H`` (``W × rows``, samples × signal rows as
 matrix; sample ``c`` is ``k − c0 + c``, so ``c0`` is the current sample ``k`` and the last
 ``L`` samples are references ahead), then ``[first-step flag (1.0 before the first step), last
 status flag, steps taken]``, then scratch space (known parts, polynomial coefficients, the 9
-sign branches).
+sign branches), then the output's turning points (one per sample of ``H``, read only with
+an ``output_dead_band``).
 """
 
 from __future__ import annotations
@@ -41,8 +42,8 @@ __all__ = ["compensate_kernel", "initial_state", "inverse_step", "law_step", "lo
 # Header of the parameter vector (all float64)
 H_M, H_ROWS, H_W, H_C0, H_NT, H_NF, H_XROW, H_SROW, H_QROW = range(9)
 H_HAS_S, H_HAS_Q, H_MODE, H_SOURCE, H_UMIN, H_UMAX, H_RATE = range(9, 16)
-H_MINGAIN, H_MINSTEP, H_DEG, H_NOTHER, H_SDY, H_SY, H_BAND = range(16, 23)
-HEAD = 23
+H_MINGAIN, H_MINSTEP, H_DEG, H_NOTHER, H_SDY, H_SY, H_BAND, H_YBAND = range(16, 24)
+HEAD = 24
 # followed by: pack_terms(known parts) (nt + 1 + 3 nf), coef (nt), px (nt), ps (nt), pq (nt),
 # other input numbers (n_other).
 N_BRANCHES = 9
@@ -74,6 +75,7 @@ def lower(law: InverseLaw, settings: dict[str, float]) -> tuple[np.ndarray, int,
     head[H_SDY] = lay.sign_doutput
     head[H_SY] = lay.sign_output
     head[H_BAND] = settings.get("dead_band", 0.0)
+    head[H_YBAND] = settings.get("output_dead_band", 0.0)
     f64 = lambda v: np.asarray(v, dtype=np.float64)  # noqa: E731
     params = np.concatenate(
         [
@@ -104,7 +106,9 @@ def initial_state(law: InverseLaw, rows: int, width: int, reference: np.ndarray,
     H[:, lay.input(law.input)] = u0
     H[:, lay.sign_input(law.input)] = np.sign(u0)
     scratch = np.zeros(len(law.terms) + law.degree + 1 + 4 * N_BRANCHES)
-    return np.concatenate([H.reshape(-1), [1.0, 0.0, 0.0], scratch])
+    # turning points of the output direction (``output_dead_band``), one per sample of H
+    anchors = H[:, lay.output].copy()
+    return np.concatenate([H.reshape(-1), [1.0, 0.0, 0.0], scratch, anchors])
 
 
 # ------------------------------------------------------------------------------ kernel
@@ -133,6 +137,28 @@ def _eff_sign(x, x_prev, band, s_prev):  # pragma: no cover - compiled
     if band > 0.0 and abs(d) <= band:
         return s_prev
     return sign(d)
+
+
+@njit(cache=True)
+def _output_direction(y, s_prev, anchor, band):  # pragma: no cover - compiled
+    """``(sign, anchor)`` of an output increment with direction memory (a play of width band).
+
+    ``anchor`` is the extreme reached since the last turn; the direction turns only when the
+    output moves back from it by more than ``band``, and holds otherwise.
+    """
+    if s_prev > 0.0:
+        anchor = max(anchor, y)
+        if y < anchor - band:
+            return -1.0, y
+        return 1.0, anchor
+    if s_prev < 0.0:
+        anchor = min(anchor, y)
+        if y > anchor + band:
+            return 1.0, y
+        return -1.0, anchor
+    if abs(y - anchor) > band:
+        return sign(y - anchor), y
+    return 0.0, anchor
 
 
 @njit(cache=True)
@@ -277,6 +303,7 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
     sdy = int(params[H_SDY])
     sy = int(params[H_SY])
     band = params[H_BAND]
+    yband = params[H_YBAND]
     table = unpack_terms(params, HEAD, nt, nf)
     o_cf = HEAD + nt + 1 + 3 * nf
     o_px = o_cf + nt
@@ -314,16 +341,26 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
                 state[c * n_rows + OUTPUT_ROW] = y_meas
         else:
             state[c0 * n_rows + OUTPUT_ROW] = y_meas
-    for c in range(1, W):
-        y_c = state[c * n_rows + OUTPUT_ROW]
-        state[c * n_rows + sdy] = sign(y_c - state[(c - 1) * n_rows + OUTPUT_ROW])
-        state[c * n_rows + sy] = sign(y_c)
-    state[sy] = sign(state[OUTPUT_ROW])
-
     # scratch space lives in the state vector (no allocation per step)
     oK = nH + 3
     oa = oK + nt
     ob = oa + deg + 1  # branches: x, status, s, q at ob + 9 * field + branch
+    oA = ob + 4 * N_BRANCHES  # output turning points, one per sample of H
+    if yband > 0.0:
+        for c in range(W - 1):
+            state[oA + c] = state[oA + c + 1]
+        if first:
+            state[oA] = state[OUTPUT_ROW]
+    for c in range(1, W):
+        y_c = state[c * n_rows + OUTPUT_ROW]
+        if yband > 0.0:
+            s_c, state[oA + c] = _output_direction(
+                y_c, state[(c - 1) * n_rows + sdy], state[oA + c - 1], yband)
+            state[c * n_rows + sdy] = s_c
+        else:
+            state[c * n_rows + sdy] = sign(y_c - state[(c - 1) * n_rows + OUTPUT_ROW])
+        state[c * n_rows + sy] = sign(y_c)
+    state[sy] = sign(state[OUTPUT_ROW])
 
     # known part of every term, read at the current sample c0
     for t in range(nt):
