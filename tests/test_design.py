@@ -168,13 +168,14 @@ def test_feedforward_structure_on_the_development_backlash(dev_backlash_feedforw
     assert v.stable and v.overshoot_pct <= 5.0
 
 
-@pytest.mark.xfail(strict=True, reason="measured: sine RMSE 2.87 against 1.54 without the "
-                   "inverse since the tuner may try 12 trials: the goal (≤ 4 % on the tuning "
-                   "steps) is met only at trial 11, with the reference rate halved to 0.0026 "
-                   "per sample; with 8 trials the best trial (4.4 %) gave 0.147")
 def test_feedforward_on_the_development_backlash_tracks_better_than_without_inverse(
         dev_backlash_feedforward):
+    # regression: with the reference rate as the tuner's only lever the goal was met at trial
+    # 11 with the rate halved to 0.0026 per sample, and the sine's RMSE was 2.87 against 1.54
+    # without the inverse; the prefilter's acceleration limit meets it at full rate
     d = dev_backlash_feedforward
+    print("sine RMSE with / without inverse:", d.verification.sine_rmse,
+          d.baseline.verification.sine_rmse, d.tuning.rule)
     assert d.verification.sine_rmse < d.baseline.verification.sine_rmse
 
 

@@ -134,7 +134,7 @@ class _ScriptedLoop(_FakeLoop):
 
     def __init__(self, figures):
         super().__init__(())
-        self.figures, self.max_step = figures, 0.5
+        self.figures, self.max_step, self.max_accel = figures, 0.5, math.inf
 
     def steps(self, gains, levels, hold):
         return SimpleNamespace(), tuple(_q(0.5, *self.figures(gains)) for _ in levels)
@@ -144,7 +144,7 @@ def test_margin_trial_keeps_one_more_step_only_when_it_meets_the_goal():
     from hystnarx.control import TransferFunction, simc
 
     tf = TransferFunction([1.0], [10.0, 1.0], delay=2.0, time_unit="samples")
-    met = (simc(tf, controller="PI", tau_c=4.0), 4.0, 2.0, 0.5, False)
+    met = (simc(tf, controller="PI", tau_c=4.0), 4.0, 2.0, 0.5, False, math.inf)
     slow_kp = simc(tf, controller="PI", tau_c=8.0).kp
     for overshoot, ripple, kept in ((1.0, 0.0, True), (4.5, 0.0, False), (1.0, 3.0, False)):
         # the slower PI (τ_c doubled) shows `overshoot` and `ripple`
@@ -158,4 +158,45 @@ def test_margin_trial_keeps_one_more_step_only_when_it_meets_the_goal():
     loop = _ScriptedLoop(lambda g: (1.0, 0.0))
     trials = []
     out = procedure._margin_trial(loop, tf, 2.0, met, None, None, 5.0, trials)
-    assert out[1] == 4.0 and out[3] == 0.25 and trials == [(4.0, 0.25, 1.0)]
+    assert out[1] == 4.0 and out[3] == 0.25 and trials == [(4.0, 0.25, 1.0, math.inf)]
+    # met with an acceleration limit: that limit halved, the rate kept
+    trials = []
+    out = procedure._margin_trial(loop, tf, 2.0, (*met[:5], 0.01), None, None, 5.0, trials)
+    assert out[3] == 0.5 and out[5] == 0.005 and trials == [(4.0, 0.5, 1.0, 0.005)]
+
+
+class _PrefilterLoop(_FakeLoop):
+    """A loop whose worst overshoot is a function of its prefilter (rate, acceleration)."""
+
+    def __init__(self, overshoot):
+        super().__init__(())
+        self.overshoot, self.max_step, self.max_accel = overshoot, 0.5, math.inf
+
+    def steps(self, gains, levels, hold):
+        o = self.overshoot(self.max_step, self.max_accel)
+        return SimpleNamespace(), tuple(_q(0.5, o, 0.0) for _ in levels)
+
+
+@pytest.mark.parametrize("case", ["rate alone", "acceleration", "rate halved"])
+def test_tuner_takes_the_least_restrictive_prefilter_that_meets_the_goal(case):
+    from hystnarx.control import TransferFunction
+
+    tf = TransferFunction([1.0], [10.0, 1.0], delay=2.0, time_unit="samples")
+    accel0 = 0.05
+    overshoot = {
+        "rate alone": lambda rate, acc: 1.0,
+        # only an acceleration limit of at most accel0 / 4 removes the overshoot
+        "acceleration": lambda rate, acc: 1.0 if acc <= accel0 / 4 else 10.0 * (1 + acc),
+        # the acceleration never helps; a rate of 0.125 does
+        "rate halved": lambda rate, acc: 1.0 if rate <= 0.125 else 10.0,
+    }[case]
+    loop = _PrefilterLoop(overshoot)
+    rec, _ = procedure._tune(loop, tf, "no-overshoot", 60.0, None, 5.0, None, accel0)
+    assert rec.target_met
+    expected = {"rate alone": (0.5, math.inf), "acceleration": (0.5, accel0 / 4),
+                "rate halved": (0.125, math.inf)}[case]
+    assert (rec.reference_rate, rec.reference_accel) == expected
+    assert (loop.max_step, loop.max_accel) == expected  # the loop runs what was chosen
+    assert all(len(t) == 4 for t in rec.trials)
+    assert rec.trials[-1][1:] == (expected[0], 1.0, expected[1])
+

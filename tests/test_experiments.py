@@ -136,7 +136,7 @@ def test_reproduce_states_what_design_loop_met(quick_run):
     assert d["limit_cycle_free_outside_gap"] == all(
         s["limit_cycle_free"] for s in d["steps"] if not s["in_gap"])
     assert "Seed 3: overshoot" in (out / "report.html").read_text(encoding="utf-8")
-    assert d["tuning_trials"] and all(len(t) == 3 for t in d["tuning_trials"])
+    assert d["tuning_trials"] and all(len(t) == 4 for t in d["tuning_trials"])
     # the band the design finds by slow sweeps agrees with the DC curve's folds
     (a, b), (g0, g1) = d["no_hold_band"], m["output_gap"]
     assert a < 0.0 < b and g0 - 0.5 <= a and b <= g1 + 0.5

@@ -62,6 +62,7 @@ def describe(design: LoopDesign) -> dict[str, Any]:
         "gains": design.gains.to_dict(),
         "goal": t.goal, "rule": t.rule, "target_met": bool(t.target_met),
         "reference_rate": None if t.reference_rate == float("inf") else t.reference_rate,
+        "reference_accel": None if t.reference_accel == float("inf") else t.reference_accel,
         "lead": design.lead,
         "output_range": list(design.output_range),
         "verification": design.summary(),

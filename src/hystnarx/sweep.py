@@ -135,6 +135,9 @@ class LoopSpec:
         controller sees: a causal rate-limiting prefilter (``design_loop``'s
         ``tuning.reference_rate``); ``inf``: none. Measures are taken against the given
         reference.
+    reference_accel, baseline_reference_accel : float
+        The prefilter's acceleration limits (``tuning.reference_accel``, output units per
+        sample², :func:`~hystnarx.design.simulate.rate_limited`); ``inf``: none.
     u_rest : float or None
         The plant input that holds its initial state; ``None``: 0 if ``u_min ≤ 0 ≤ u_max``,
         else ``u_min`` (as ``design_loop``).
@@ -165,6 +168,8 @@ class LoopSpec:
     baseline_reference_rate: float = math.inf
     u_rest: float | None = None
     correction: str = "input"
+    reference_accel: float = math.inf
+    baseline_reference_accel: float = math.inf
 
     def __post_init__(self) -> None:
         if not isinstance(self.plant, str) or self.plant not in available_plants():
@@ -203,7 +208,8 @@ class LoopSpec:
             object.__setattr__(self, "compensated_limits", (lo, hi))
         if self.model is None and not self.compare_uncompensated:
             raise InputError("model", "is needed unless compare_uncompensated is True")
-        for name in ("reference_rate", "baseline_reference_rate"):
+        for name in ("reference_rate", "baseline_reference_rate", "reference_accel",
+                     "baseline_reference_accel"):
             object.__setattr__(self, name, _check_rate(getattr(self, name), name))
         rest = self.u_rest
         if rest is None:
@@ -276,6 +282,9 @@ class LoopSpec:
             reference_rate=design.tuning.reference_rate if comp else math.inf,
             baseline_reference_rate=(base.tuning.reference_rate if base is not None and comp
                                      else design.tuning.reference_rate),
+            reference_accel=design.tuning.reference_accel if comp else math.inf,
+            baseline_reference_accel=(base.tuning.reference_accel if base is not None and comp
+                                      else design.tuning.reference_accel),
         )
 
     def nominal_plant(self) -> Any:
@@ -344,12 +353,13 @@ def _simulate(spec: LoopSpec, plant: Any, r: np.ndarray, *, compensator: Any,
               noise_seed: int | None, on_divergence: str = "raise") -> LoopResult:
     """The loop of ``spec`` on ``plant``: with ``compensator``, or the uncompensated one."""
     if compensator is not None:
-        gains, rate = spec.gains, spec.reference_rate
+        gains, rate, accel = spec.gains, spec.reference_rate, spec.reference_accel
         limits = spec.compensated_limits or (spec.u_min, spec.u_max)
     else:
-        gains, rate = spec.baseline_gains or spec.gains, spec.baseline_reference_rate
+        gains = spec.baseline_gains or spec.gains
+        rate, accel = spec.baseline_reference_rate, spec.baseline_reference_accel
         limits = (spec.u_min, spec.u_max)
-    res = closed_loop(plant, rate_limited(r, rate), pid=_pid(gains, plant.fs, limits),
+    res = closed_loop(plant, rate_limited(r, rate, accel), pid=_pid(gains, plant.fs, limits),
                       compensator=compensator, noise_rms=spec.noise_rms, seed=noise_seed,
                       u_min=spec.u_min, u_max=spec.u_max, u_rest=spec.u_rest,
                       structure=spec.structure, correction=spec.correction,

@@ -383,6 +383,7 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
     from ..plants.callable import CallablePlant
 
     rate = math.inf if blocks is None else blocks.reference_rate
+    accel = math.inf if blocks is None else blocks.reference_accel
     u_rest = 0.0 if blocks is None else blocks.u_rest
     if isinstance(plant, CallablePlant):  # a Python plant: the slow path
         from ..design import run_loop
@@ -390,14 +391,15 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
         if args.noise_rms:
             raise InputError("--noise-rms", "is not supported with a Python plant")
         res = run_loop(plant, reference, pid=pid, compensator=compensator, structure="series",
-                       u_min=args.u_min, u_max=args.u_max, u_rest=u_rest, max_step=rate)
+                       u_min=args.u_min, u_max=args.u_max, u_rest=u_rest, max_step=rate,
+                       max_accel=accel)
         res = dataclasses.replace(res, u_min=args.u_min, u_max=args.u_max)
     else:
         from ..design.simulate import rate_limited
 
-        # the designed loop's reference prefilter (its rate is part of the design); the run
-        # is judged against the reference asked for
-        res = loop.closed_loop(plant, rate_limited(reference, rate), pid=pid,
+        # the designed loop's reference prefilter (its limits are part of the design); the
+        # run is judged against the reference asked for
+        res = loop.closed_loop(plant, rate_limited(reference, rate, accel), pid=pid,
                                compensator=compensator, noise_rms=args.noise_rms,
                                seed=args.seed, u_min=args.u_min, u_max=args.u_max,
                                u_rest=u_rest)

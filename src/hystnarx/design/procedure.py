@@ -32,13 +32,19 @@ Stages (each recorded in the returned :class:`~hystnarx.design.result.LoopDesign
 4. **PID tuning** with a stated goal: ``"no-overshoot"`` (default): Skogestad's SIMC PI on
    trials run on the verification's steps until they overshoot by no more than
    ``max_overshoot_pct`` (5 %) with a margin of 1 point and show no limit cycle: a limit
-   cycle doubles the closed-loop time constant ``τ_c`` (from the delay); an overshoot halves
-   the rate of the reference prefilter (compensated loops: with the inverse the overshoot
-   comes from the feed-forward of fast reference changes, which saturate the actuator and
-   drive the hysteresis past the level), or doubles ``τ_c`` without it or when the last
-   halving did not reduce the overshoot. The prefilter starts at a quarter of the plant's
-   fastest slew, ``K (u_max − u_min) / τ`` from the FOPDT approximation of its TF. At most 12
-   trials (``TUNE_TRIALS``); if none meets the goal, the one without a limit cycle and with
+   cycle doubles the closed-loop time constant ``τ_c`` (from the delay); an overshoot makes
+   the reference prefilter (:func:`~hystnarx.design.simulate.rate_limited`) slower, or
+   doubles ``τ_c`` without a prefilter or when the last change did not reduce the
+   overshoot. Compensated loops have a prefilter (with the inverse the overshoot comes from
+   the feed-forward of fast reference changes, which saturate the actuator and drive the
+   hysteresis past the level): its rate starts at a quarter of the plant's fastest slew,
+   ``K (u_max − u_min) / τ`` from the FOPDT approximation of its TF, and the least
+   restrictive prefilter that meets the goal is kept — first the rate limit alone at the
+   fastest ``τ_c``; then (on plants that hold every output) up to 6 trials
+   (``ACCEL_TRIALS``) that halve an acceleration limit, starting from that rate reached in
+   one time constant ``τ`` (a step becomes an S-shaped move, while a smooth reference inside
+   the limits passes whole); then up to 12 trials (``TUNE_TRIALS``) that halve the rate. If
+   none meets the goal, the one without a limit cycle and with
    the least overshoot is kept; on a plant with a band of outputs it cannot hold (below), one more
    step past the first that meets it, of the kind that got there, is kept if it meets the
    goal too (:func:`_margin_trial`). A limit cycle counts only at
@@ -115,8 +121,10 @@ VERIFY_LEVELS = (0.5, 0.8, 0.2, 0.6, 0.4, 0.7, 0.3)
 TUNE_LEVELS = VERIFY_LEVELS
 #: Ripple above this (% of the step size) after settling counts as a limit cycle.
 RIPPLE_LIMIT_PCT = 1.0
-#: Tuning trials at most (goal "no-overshoot").
+#: Tuning trials at most (goal "no-overshoot"), with the prefilter's rate as its lever.
 TUNE_TRIALS = 12
+#: Trials before those (compensated loops) with the prefilter's acceleration as the lever.
+ACCEL_TRIALS = 6
 SINE_AMPLITUDE = 0.35
 SINE_HZ = 2.0
 PREROLL_S = 0.5
@@ -260,10 +268,11 @@ class _Loop:
     the feed-forward structure where the PID's correction enters (``correction``)."""
 
     def __init__(self, plant, structure, make_compensator, lo, hi, y_range, fs,
-                 max_step=np.inf, correction="input"):
+                 max_step=np.inf, correction="input", max_accel=np.inf):
         self.plant, self.structure = plant, structure
         self.make_compensator = make_compensator
         self.max_step = max_step
+        self.max_accel = max_accel
         self.correction = correction
         self.lo, self.hi, self.fs = lo, hi, fs
         self.y_lo, self.y_hi = y_range
@@ -280,7 +289,8 @@ class _Loop:
         """Samples the reference prefilter needs to cross the output range."""
         if not math.isfinite(self.max_step):
             return 0.0
-        return (self.y_hi - self.y_lo) / self.max_step
+        speed_up = self.max_step / self.max_accel if math.isfinite(self.max_accel) else 0.0
+        return (self.y_hi - self.y_lo) / self.max_step + speed_up
 
     def compensator(self):
         if self.make_compensator is None:
@@ -292,7 +302,8 @@ class _Loop:
         return run_loop(self.plant, reference, pid=_pid(gains, self.pid_limits),
                         compensator=self.compensator(), structure=self.structure,
                         max_step=self.max_step, correction=self.correction,
-                        u_min=self.lo, u_max=self.hi, u_rest=_u_rest(self.lo, self.hi),
+                        max_accel=self.max_accel, u_min=self.lo, u_max=self.hi,
+                        u_rest=_u_rest(self.lo, self.hi),
                         limit=1e3 * max(1.0, abs(self.y_hi), abs(self.y_lo), span))
 
     def steps(self, gains: PIDGains, levels: Sequence[float], hold: int):
@@ -400,28 +411,71 @@ def _margin_trial(loop: _Loop, tf, theta: float, met, last, band, max_overshoot:
     Taken on a plant with a band of outputs it cannot hold (:func:`_no_hold_band`): where
     a step near or across the band lands depends on the branch the plant is on, so on its
     history, and the verification's steps visit each level from one history only (a loop
-    started from rest is another). The step is the kind that led to the goal (the rate
-    halved or τ_c doubled; when the first trial met it, the rate halved if there is a
-    prefilter)."""
-    gains, tc, _, rate, _ = met
+    started from rest is another). The step is the kind that led to the goal (the rate or
+    the acceleration halved, or τ_c doubled; when the first trial met it, the prefilter's
+    lever of that sequence if there is a prefilter)."""
+    gains, tc, _, rate, _, accel = met
+    loop.max_step, loop.max_accel = rate, accel
     if last is None:
-        last = "rate" if math.isfinite(rate) else "tc"
+        last = ("accel" if math.isfinite(accel) else "rate") if math.isfinite(rate) else "tc"
     if last == "rate":
         loop.max_step = 0.5 * rate
+    elif last == "accel":
+        loop.max_accel = 0.5 * accel
     else:
         tc = 2.0 * tc
     gains = simc(tf, controller="PI", tau_c=tc)
     worst, cycles = _trial(loop, gains, TUNE_LEVELS, _hold(tc + theta, loop.fs,
                                                          loop.ramp_samples()), band)
-    trials.append((float(tc), float(loop.max_step), float(worst)))
+    trials.append(_record(tc, loop, worst))
     if worst <= max_overshoot - 1.0 and not cycles:
-        return gains, tc, worst, loop.max_step, cycles
+        return gains, tc, worst, loop.max_step, cycles, loop.max_accel
     return met
 
 
+def _record(tc: float, loop: _Loop, worst: float) -> tuple[float, float, float, float]:
+    return float(tc), float(loop.max_step), float(worst), float(loop.max_accel)
+
+
+def _search(loop: _Loop, tf, theta: float, lever: str, n_trials: int, band,
+            max_overshoot: float, trials: list):
+    """Trials until the goal is met: a limit cycle doubles τ_c; an overshoot halves the
+    prefilter's ``lever`` (``"rate"`` or ``"accel"``), or doubles τ_c when there is no
+    prefilter or the last halving did not reduce it. Returns ``(best, last change)``."""
+    best = None
+    tc = theta
+    before_halving = None  # the worst overshoot before the last halving
+    last = None
+    for _ in range(n_trials):
+        gains = simc(tf, controller="PI", tau_c=tc)
+        hold = _hold(tc + theta, loop.fs, loop.ramp_samples())
+        worst, cycles = _trial(loop, gains, TUNE_LEVELS, hold, band)
+        trials.append(_record(tc, loop, worst))
+        ok = worst <= max_overshoot - 1.0 and not cycles
+        # the best trial: one without a limit cycle first, then the least overshoot
+        if best is None or ok or (cycles, worst) < (best[4], best[2]):
+            best = (gains, tc, worst, loop.max_step, cycles, loop.max_accel)
+        if ok:
+            break
+        helped = before_halving is None or worst < before_halving
+        limit = loop.max_accel if lever == "accel" else loop.max_step
+        if not cycles and math.isfinite(limit) and helped:
+            before_halving = worst
+            if lever == "accel":
+                loop.max_accel *= 0.5
+            else:
+                loop.max_step *= 0.5
+            last = lever
+        else:
+            before_halving = None
+            tc *= 2.0
+            last = "tc"
+    return best, last
+
+
 def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
-          max_overshoot: float, band: tuple[float, float] | None = None
-          ) -> tuple[TuningRecord, float]:
+          max_overshoot: float, band: tuple[float, float] | None = None,
+          accel0: float = np.inf) -> tuple[TuningRecord, float]:
     """Gains for the goal; returns the record and the closed-loop time constant (samples)."""
     if goal == "phase-margin":
         gains, info = tune_pid(tf, controller="PI", phase_margin=phase_margin)
@@ -439,46 +493,43 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
         return TuningRecord(goal, f"SIMC PI, tau_c = {tau_c:g} samples", gains, pm, gm, wc,
                             reference_rate=float(loop.max_step)), \
             tau_c + theta
-    trials = []
-    best = None
-    tc = theta
-    before_halving = None  # the worst overshoot before the last halving of the rate
-    last = None  # what the last change was: "rate" halved or "tc" doubled
-    for _ in range(TUNE_TRIALS):
-        # a limit cycle asks for a slower PI (τ_c doubled); an overshoot, with a reference
-        # prefilter, for a slower reference (its rate halved: with an inverse the overshoot
-        # comes mostly from the feed-forward of fast reference changes), else a slower PI
-        gains = simc(tf, controller="PI", tau_c=tc)
-        hold = _hold(tc + theta, loop.fs, loop.ramp_samples())
-        worst, cycles = _trial(loop, gains, TUNE_LEVELS, hold, band)
-        trials.append((float(tc), float(loop.max_step), float(worst)))
-        ok = worst <= max_overshoot - 1.0 and not cycles
-        # the best trial: one without a limit cycle first, then the least overshoot
-        if best is None or ok or (cycles, worst) < (best[4], best[2]):
-            best = (gains, tc, worst, loop.max_step, cycles)
-        if ok:
-            break
-        # a halving of the rate that did not reduce the overshoot: the PI's own overshoot
-        helped = before_halving is None or worst < before_halving
-        if not cycles and math.isfinite(loop.max_step) and helped:
-            before_halving = worst
-            loop.max_step *= 0.5
-            last = "rate"
-        else:
-            before_halving = None
-            tc *= 2.0
-            last = "tc"
+    trials: list = []
+    rate0 = loop.max_step
+
+    def meets(b) -> bool:
+        return b is not None and b[2] <= max_overshoot - 1.0 and not b[4]
+
+    def search(lever: str, n: int, accel: float):
+        loop.max_step, loop.max_accel = rate0, accel
+        return _search(loop, tf, theta, lever, n, band, max_overshoot, trials)
+
+    # the least restrictive prefilter first: the rate limit alone, at the fastest τ_c
+    best, last = search("rate", 1 if math.isfinite(rate0) else TUNE_TRIALS, np.inf)
+    if not meets(best) and math.isfinite(accel0) and band is None:
+        # compensated loops: the acceleration limit rounds the prefilter's corners and
+        # passes smooth references whole; then the rate limit. Not on a plant with a band
+        # of outputs it cannot hold: a step across the band jumps between branches at the
+        # fold however smooth the reference (on the circuit the acceleration limit met the
+        # goal at one seed of five, and that loop overshot 5.4 % on a step from rest)
+        best, last = search("accel", ACCEL_TRIALS, accel0)
+    if not meets(best) and math.isfinite(rate0):
+        rated, last_rated = search("rate", TUNE_TRIALS, np.inf)
+        if meets(rated) or (rated[4], rated[2]) < (best[4], best[2]):
+            best, last = rated, last_rated
     if band is not None and best[2] <= max_overshoot - 1.0 and not best[4]:
         best = _margin_trial(loop, tf, theta, best, last, band, max_overshoot, trials)
-    gains, tc, worst, loop.max_step, _ = best
+    gains, tc, worst, loop.max_step, _, loop.max_accel = best
     pm, gm, wc = _margins(gains, tf)
     met = worst <= max_overshoot - 1.0
     rate = "" if not math.isfinite(loop.max_step) else (
         f", reference rate ≤ {loop.max_step:.3g} per sample")
+    if math.isfinite(loop.max_accel):
+        rate += f", acceleration ≤ {loop.max_accel:.3g} per sample²"
     return TuningRecord(goal, f"SIMC PI, tau_c = {tc:g} samples{rate} (τ_c doubled from the "
-                        f"delay, the rate halved, until ≤ {max_overshoot - 1:g} % overshoot on "
-                        "the verification steps)", gains, pm, gm, wc, tuple(trials), met,
-                        float(loop.max_step)), tc + theta
+                        "delay, the prefilter's acceleration or rate halved, until ≤ "
+                        f"{max_overshoot - 1:g} % overshoot on the verification steps)", gains,
+                        pm, gm, wc, tuple(trials), met, float(loop.max_step),
+                        float(loop.max_accel)), tc + theta
 
 
 def _verify(loop: _Loop, gains: PIDGains, tau_cl: float,
@@ -765,6 +816,24 @@ def _plant_tf(plant, lo, hi, fs, seed):
 SLEW_FRACTION = 0.25
 
 
+def _reference_accel_limit(tf, max_step: float) -> float:
+    """The prefilter's first acceleration limit (output unit per sample²): the rate
+    ``max_step`` reached in one time constant ``τ`` of the FOPDT approximation of the
+    plant's TF (at least one sample), the one the rate limit comes from.
+
+    An inverse of a lag differentiates the reference; a rate limit alone leaves a corner at
+    each end of a ramp, which the inverse turns into an input impulse that saturates the
+    actuator. Limiting the acceleration rounds the corners, and a reference whose curvature
+    stays inside the limit (a sine of amplitude ``A`` up to ``√(a/A)`` rad/sample) passes
+    whole."""
+    try:
+        f = fopdt_approximation(tf)
+        tau = f.time_constant if f.time_constant > 0 else 1.0
+    except HystnarxError:
+        tau = 1.0
+    return float(max_step) / max(float(tau), 1.0)
+
+
 def _reference_rate_limit(plant_tf, lo: float, hi: float) -> float:
     """Largest reference change per sample given to a compensated loop (output unit).
 
@@ -876,7 +945,9 @@ def _tuned(*, plant, make, plant_tf, fs, lo, hi, y_range, goal, seed, phase_marg
         lead = loop.compensator().lead if compensated else 0
         tf_res = plant_tf
     notes.extend(tf_res.notes_)
-    tuning, tau_cl = _tune(loop, tf_res.tf, goal, phase_margin, tau_c, max_overshoot, band)
+    accel0 = _reference_accel_limit(plant_tf.tf, max_step) if compensated else np.inf
+    tuning, tau_cl = _tune(loop, tf_res.tf, goal, phase_margin, tau_c, max_overshoot, band,
+                           accel0)
     return _Tuned(loop, tf_res, int(lead), tuning, tau_cl, tuple(notes))
 
 
@@ -946,6 +1017,8 @@ class DesignedLoop(NamedTuple):
     correction : str
         Feed-forward structure: where the PID's correction enters (``"input"`` or
         ``"reference"``, :func:`~hystnarx.closedloop.closed_loop`'s ``correction``).
+    reference_accel : float
+        Largest change of the prefilter's change per sample (inf: none).
     """
 
     pid: PID
@@ -954,15 +1027,17 @@ class DesignedLoop(NamedTuple):
     u_rest: float
     structure: str
     correction: str = "input"
+    reference_accel: float = math.inf
 
 
 def designed_loop(design: LoopDesign) -> DesignedLoop:
     """PID, compensator and reference prefilter of ``design``'s loop, ready to run.
 
     The same blocks as the design's verification (:func:`design_loop`, stage 5): run them
-    with :func:`~hystnarx.design.run_loop` (``max_step=reference_rate``), or, for the series
-    structure on a compiled plant, with :func:`~hystnarx.closedloop.closed_loop` on
-    ``rate_limited(reference, reference_rate)``.
+    with :func:`~hystnarx.design.run_loop` (``max_step=reference_rate``,
+    ``max_accel=reference_accel``), or, for the series structure on a compiled plant, with
+    :func:`~hystnarx.closedloop.closed_loop` on
+    ``rate_limited(reference, reference_rate, reference_accel)``.
 
     Parameters
     ----------
@@ -981,4 +1056,5 @@ def designed_loop(design: LoopDesign) -> DesignedLoop:
         design.model, sign_mode=design.sign_mode, u_min=lo, u_max=hi,
         dead_band=design.dead_band)
     return DesignedLoop(_pid(design.gains, limits), comp, float(design.tuning.reference_rate),
-                        _u_rest(lo, hi), design.structure, design.correction)
+                        _u_rest(lo, hi), design.structure, design.correction,
+                        float(design.tuning.reference_accel))

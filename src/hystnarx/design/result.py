@@ -45,13 +45,17 @@ class TuningRecord:
         The chosen gains (sample time: ``ki`` per sample).
     phase_margin, gain_margin, crossover : float
         Margins of the PID on the identified TF (degrees, ratio, rad/sample).
-    trials : tuple of (tau_c, reference rate, worst overshoot %)
-        The closed-loop time constants (samples) and reference-prefilter rates (output unit
-        per sample, inf: none) tried on the tuning steps (goal ``no-overshoot``).
+    trials : tuple of (tau_c, reference rate, worst overshoot %, reference acceleration)
+        The closed-loop time constants (samples), reference-prefilter rates (output unit
+        per sample, inf: none) and accelerations (output unit per sample², inf: none) tried
+        on the tuning steps (goal ``no-overshoot``), with the worst overshoot of each.
     target_met : bool
         Whether the goal was met on the tuning steps.
     reference_rate : float
         The reference prefilter's largest change per sample (inf: no prefilter).
+    reference_accel : float
+        The prefilter's largest change of that change per sample (inf: none;
+        :func:`~hystnarx.design.simulate.rate_limited`).
     """
 
     goal: str
@@ -60,9 +64,10 @@ class TuningRecord:
     phase_margin: float
     gain_margin: float
     crossover: float
-    trials: tuple[tuple[float, float, float], ...] = field(default=())
+    trials: tuple[tuple[float, ...], ...] = field(default=())
     target_met: bool = True
     reference_rate: float = math.inf
+    reference_accel: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -267,7 +272,8 @@ class LoopDesign:
                        "gain_margin": _num(t.gain_margin), "crossover": _num(t.crossover),
                        "trials": [[_num(v) for v in x] for x in t.trials],
                        "target_met": t.target_met,
-                       "reference_rate": _num(t.reference_rate)},
+                       "reference_rate": _num(t.reference_rate),
+                       "reference_accel": _num(t.reference_accel)},
             "verification": self.verification.to_dict(),
             "baseline": None if self.baseline is None else self.baseline.to_dict(),
             "warnings": list(self.warnings),

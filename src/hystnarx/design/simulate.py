@@ -19,6 +19,8 @@ disk); a :class:`~hystnarx.plants.callable.CallablePlant` runs one Python call o
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -55,12 +57,42 @@ def _rate_limited(r, max_step):  # pragma: no cover - compiled
     return out
 
 
-def rate_limited(reference: np.ndarray, max_step: float) -> np.ndarray:
-    """The reference with its change per sample limited to ``max_step`` (causal prefilter)."""
+@njit(cache=True)
+def _accel_limited(r, max_step, max_accel):  # pragma: no cover - compiled
+    out = np.empty_like(r)
+    out[0] = r[0]
+    v = 0.0
+    for k in range(1, r.shape[0]):
+        lag = r[k - 1] - out[k - 1]
+        gap = abs(lag)
+        # the fastest closing speed from which the prefilter still stops within the gap
+        # when it slows by max_accel per sample (speeds n·a cover a·n(n+1)/2)
+        w = min(gap, max_accel * (math.sqrt(0.25 + 2.0 * gap / max_accel) - 0.5))
+        if lag < 0.0:
+            w = -w
+        want = min(max(r[k] - r[k - 1] + w, -max_step), max_step)
+        v += min(max(want - v, -max_accel), max_accel)
+        out[k] = out[k - 1] + v
+    return out
+
+
+def rate_limited(reference: np.ndarray, max_step: float,
+                 max_accel: float = math.inf) -> np.ndarray:
+    """The reference through the causal prefilter of a designed loop.
+
+    Its change per sample is limited to ``max_step`` and, when ``max_accel`` is finite, the
+    change of that change to ``max_accel`` per sample (an acceleration limit: a step becomes
+    an S-shaped move that arrives without overshoot, while a reference whose slope and
+    curvature are inside both limits passes unchanged once the prefilter has locked on; a
+    rate limit alone passes a slope but stops a ramp at once, which an inverse of a lag turns
+    into an input impulse). Output units per sample and per sample².
+    """
     r = np.ascontiguousarray(reference, dtype=np.float64)
-    if not np.isfinite(max_step):
-        return r.copy()
-    return _rate_limited(r, float(max_step))
+    if not math.isfinite(max_accel):
+        if not np.isfinite(max_step):
+            return r.copy()
+        return _rate_limited(r, float(max_step))
+    return _accel_limited(r, float(max_step), float(max_accel))
 
 
 def _python_loop(plant: CallablePlant, pid, inv, mode, r, r_ahead, u_min, u_max, limit):
@@ -108,6 +140,7 @@ def run_loop(
     limit: float = 1e9,
     max_step: float = np.inf,
     correction: str = "input",
+    max_accel: float = np.inf,
 ) -> LoopResult:
     """Run the loop of ``structure`` (``"series"`` / ``"feedforward"``) on ``reference``.
 
@@ -115,8 +148,9 @@ def run_loop(
     ``"reference"`` or ``"input"`` (:func:`~hystnarx.closedloop.closed_loop`).
 
     ``max_step`` limits the reference's change per sample before it reaches the controller
-    (a reference prefilter: PID setpoint and feed-forward both follow the limited
-    reference); the returned ``reference`` is the one given.
+    and ``max_accel`` the change of that change (:func:`rate_limited`, a reference prefilter:
+    PID setpoint and feed-forward both follow the limited reference); the returned
+    ``reference`` is the one given.
 
     The PID starts bumplessly: at the plant's initial output with a series inverse, at 0
     (no correction) in the feed-forward structure, at ``u_rest`` without an inverse. The
@@ -128,7 +162,7 @@ def run_loop(
         ``|y_k| > limit`` or a non-finite output.
     """
     given = np.ascontiguousarray(reference, dtype=np.float64)
-    r = rate_limited(given, max_step)
+    r = rate_limited(given, max_step, max_accel)
     n = r.shape[0]
     if not isinstance(plant, CallablePlant):
         res = closed_loop(plant, r, pid=pid, compensator=compensator, structure=structure,
