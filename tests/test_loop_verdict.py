@@ -136,7 +136,8 @@ def test_loop_design_on_another_plant_is_deterministic_and_judged():
     assert describe(a) == describe(b)
     blocks = designed_loop(a)
     r = np.r_[np.zeros(10), np.full(790, 2.0)]
-    res = run(plant, rate_limited(r, blocks.reference_rate), pid=blocks.pid,
+    res = run(plant, rate_limited(r, blocks.reference_rate, blocks.reference_accel),
+              pid=blocks.pid,
               compensator=blocks.compensator, u_min=-10, u_max=10, u_rest=blocks.u_rest)
     # not every design settles (benchmarks/loop_design.py counts them); none passes silently
     assert res.verdict in ("settled", "limit cycle", "not settled")

@@ -96,3 +96,6 @@ def test_reference_rate_is_checked():
         with pytest.raises(InputError, match="reference_rate"):
             LoopSpec("backlash", None, PIDGains(0.3, 0.05, time_unit="samples"),
                      reference_rate=bad)
+        with pytest.raises(InputError, match="reference_accel"):
+            LoopSpec("backlash", None, PIDGains(0.3, 0.05, time_unit="samples"),
+                     reference_accel=bad)
