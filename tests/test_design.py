@@ -319,6 +319,102 @@ def test_feedforward_keeps_the_input_form_when_the_reference_form_cannot_be_tune
     plant = Backlash(half_width=1.0, tau=0.02, u_min=-3.0, u_max=7.0, fs=1000.0, gain=1.5)
     d = design_loop(plant, structure="feedforward", identification_s=4.0,
                     compare_uncompensated=False)
-    assert tried == ["input", "reference"]
+    # each model the design tries (the best, then the ranking's next ones while the goal is
+    # missed, here forced) tunes the input form, then the reference form
+    assert tried[:2] == ["input", "reference"] and len(tried) % 2 == 0
+    assert tried == ["input", "reference"] * (len(tried) // 2)
     assert d.correction == "input"
     assert any("correction='reference'" in w and "cannot" in w for w in d.warnings)
+
+
+def _fake_design(met: bool, stable: bool = True, name: str = ""):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(tuning=SimpleNamespace(target_met=met),
+                           verification=SimpleNamespace(stable=stable), name=name,
+                           warnings=())
+
+
+@pytest.mark.parametrize("outcomes, expected, noted", [
+    ((True,), "best", False),  # the best model meets the goal: nothing else is tried
+    ((False, True), "rank 2", True),
+    ((False, False, True), "rank 3", True),
+    ((False, False, False), "best", False),  # none meets it: the best model's loop is kept
+    (("error", True), "rank 2", True),  # its compensated system cannot be tuned
+])
+def test_design_tries_the_rankings_next_models_when_the_best_misses(monkeypatch, outcomes,
+                                                                    expected, noted):
+    import dataclasses
+    from types import SimpleNamespace
+
+    from hystnarx.design import procedure
+
+    names = ["best", "rank 2", "rank 3", "rank 4"]
+    models = {n: SimpleNamespace(label=n) for n in names}
+    calls = []
+
+    def design_on(inputs, make, model, source, kw):
+        i = names.index(model.label)
+        calls.append(model.label)
+        out = outcomes[i] if i < len(outcomes) else False
+        if out == "error":
+            raise NotInvertibleError("the compensated system does not follow")
+        return _fake_design(out, name=model.label)
+
+    monkeypatch.setattr(procedure, "_design_on", design_on)
+    monkeypatch.setattr(procedure, "_ident_source", lambda ident: "test")
+    monkeypatch.setattr(procedure, "_ranked_models",
+                        lambda ident: [(r, models[n]) for r, n in ((2, "rank 2"), (3, "rank 3"),
+                                                                   (4, "rank 4"))])
+    monkeypatch.setattr(dataclasses, "replace",
+                        lambda d, **kw: SimpleNamespace(**{**vars(d), **kw}))
+    inputs = SimpleNamespace(ident=SimpleNamespace(model=models["best"]))
+    kw = {"goal": "no-overshoot", "sign_mode": "consistent"}
+    d = procedure._narx_design(inputs, kw)
+    assert d.name == expected
+    assert calls == names[:min(len(outcomes), 1 + procedure.MODEL_FALLBACKS)]
+    assert any("set aside" in w for w in d.warnings) == noted
+    # other goals never change the model
+    calls.clear()
+    if outcomes[0] == "error":
+        with pytest.raises(NotInvertibleError):
+            procedure._narx_design(inputs, {**kw, "goal": "phase-margin"})
+    else:
+        assert procedure._narx_design(inputs, {**kw, "goal": "phase-margin"}).name == "best"
+    assert calls == ["best"]
+
+
+def test_design_raises_the_best_models_error_when_no_model_can_be_tuned(monkeypatch):
+    from types import SimpleNamespace
+
+    from hystnarx.design import procedure
+
+    def design_on(inputs, make, model, source, kw):
+        raise NotInvertibleError(f"model {model} does not make the plant follow")
+
+    monkeypatch.setattr(procedure, "_design_on", design_on)
+    monkeypatch.setattr(procedure, "_ident_source", lambda ident: "test")
+    monkeypatch.setattr(procedure, "_ranked_models", lambda ident: [(2, "second")])
+    inputs = SimpleNamespace(ident=SimpleNamespace(model="first"))
+    with pytest.raises(NotInvertibleError, match="model first"):
+        procedure._narx_design(inputs, {"goal": "no-overshoot", "sign_mode": "consistent"})
+
+
+@pytest.mark.slow
+def test_circuit_seed_2_design_meets_the_goal_with_the_rankings_next_model():
+    # regression (issue: the circuit at seeds 0-4): at seed 2 the best-ranked model (eq. 13's
+    # structure, large sign terms) gave 22.8 % overshoot in every sign mode and structure;
+    # the ranking's second model meets the goal
+    from hystnarx.design import procedure
+    from hystnarx.experiments.acquisition import make_plant
+    from hystnarx.experiments.config import ReproduceConfig
+
+    cfg = ReproduceConfig(seed=2).resolved()
+    inputs = procedure.prepare_design(make_plant(cfg, 9), u_min=-cfg.u_limit,
+                                      u_max=cfg.u_limit, fs=cfg.fs, seed=2,
+                                      identification_s=cfg.identification_s)
+    d = procedure.design_variant(inputs, compensator="narx", structure="series")
+    print("seed 2: overshoot", d.verification.overshoot_pct, "sine RMSE",
+          d.verification.sine_rmse, d.model_source)
+    assert d.tuning.target_met and d.verification.overshoot_pct <= 5.0
+    assert any("set aside" in w for w in d.warnings)

@@ -678,37 +678,105 @@ def design_variant(
     if not isinstance(inputs, DesignInputs):
         raise InputError("inputs", f"must be DesignInputs (from prepare_design), got "
                                    f"{type(inputs).__name__}")
-    lo, hi = inputs.input_range
-    model = None
+    kw = dict(goal=goal, phase_margin=phase_margin, tau_c=tau_c,
+              max_overshoot=max_overshoot_pct, structure=structure, sign_mode=sign_mode)
+    t = time.perf_counter()
     if compensator == "narx":
         if inputs.ident is None:
             raise InputError("compensator", "'narx' needs inputs prepared with identify=True")
-        model = inputs.ident.model
-
-        def make(u_lo: float, u_hi: float) -> InverseCompensator:
-            # direction memory (a 16-bit converter step): without it a held input has
-            # sign(Δx) = 0 and the next small move of a sign(Δx) model asks for a jump, so
-            # the inverse holds while the PID integrates (stick-slip in the series loop)
-            return InverseCompensator(model, sign_mode=sign_mode, u_min=u_lo, u_max=u_hi,
-                                      dead_band=INVERSE_DEAD_BAND)
-
-        source = _ident_source(inputs.ident)
+        design = _narx_design(inputs, kw)
     elif compensator is None:
-        make = None
         source = "none" if inputs.ident is None else _ident_source(inputs.ident)
+        design = _design_on(inputs, None, None, source, kw)
     elif callable(compensator):
-        make, source = compensator, compensator_source or repr(compensator)
+        design = _design_on(inputs, compensator, None, compensator_source or repr(compensator),
+                            kw)
     else:
         raise InputError("compensator", f"must be 'narx', None or a callable, got "
                                         f"{compensator!r}")
-    t = time.perf_counter()
-    design = _design(plant=inputs.plant, make=make, model=model, source=source,
-                     plant_tf=inputs.plant_tf, fs=inputs.fs, lo=lo, hi=hi,
-                     y_range=inputs.output_range, goal=goal, seed=inputs.seed,
-                     phase_margin=phase_margin, tau_c=tau_c, max_overshoot=max_overshoot_pct,
-                     notes=inputs.notes, structure=structure, sign_mode=sign_mode)
     timings = {**inputs.timings, "design_s": time.perf_counter() - t}
     return dataclasses.replace(design, timings=timings)
+
+
+#: Models of the identification's ranking the design tries after the best one, when the
+#: best one's loop misses the no-overshoot goal (:func:`_narx_design`).
+MODEL_FALLBACKS = 2
+
+
+def _design_on(inputs: DesignInputs, make, model, source: str, kw: dict) -> LoopDesign:
+    lo, hi = inputs.input_range
+    return _design(plant=inputs.plant, make=make, model=model, source=source,
+                   plant_tf=inputs.plant_tf, fs=inputs.fs, lo=lo, hi=hi,
+                   y_range=inputs.output_range, seed=inputs.seed, notes=inputs.notes, **kw)
+
+
+def _inverse_factory(model, sign_mode: str):
+    def make(u_lo: float, u_hi: float) -> InverseCompensator:
+        # direction memory (a 16-bit converter step): without it a held input has
+        # sign(Δx) = 0 and the next small move of a sign(Δx) model asks for a jump, so
+        # the inverse holds while the PID integrates (stick-slip in the series loop)
+        return InverseCompensator(model, sign_mode=sign_mode, u_min=u_lo, u_max=u_hi,
+                                  dead_band=INVERSE_DEAD_BAND)
+
+    return make
+
+
+def _ranked_models(ident) -> list[tuple[int, Any]]:
+    """The identification's invertible models after the chosen one, best first."""
+    search = getattr(ident, "search", None)
+    rows = [] if search is None else [r for r in search.rows if r.get("rank")]
+    out = []
+    for r in sorted(rows, key=lambda r: r["rank"]):
+        m = search.model(r)
+        if m.terms != ident.model.terms or not np.array_equal(m.coefficients,
+                                                              ident.model.coefficients):
+            out.append((int(r["rank"]), m))
+    return out
+
+
+def _narx_design(inputs: DesignInputs, kw: dict) -> LoopDesign:
+    """The NARX-inverse loop on the chosen model; with goal ``"no-overshoot"``, when its loop
+    misses the goal (or its compensated system cannot be tuned), the next models of the
+    identification's ranking (``MODEL_FALLBACKS`` at most) until one meets it.
+
+    The ranking orders models by free-run error on held-out data, which says little about
+    how the inverse behaves inside a loop: on the circuit at seed 2 the best model (the
+    paper's eq. 13 structure, held-out nRMSE 0.238) has large sign terms whose inverse
+    jumps at every reversal of the PID output (22.8 % overshoot), and the second (0.250,
+    nearly linear) meets the goal (3.0 %)."""
+    ident = inputs.ident
+    source = _ident_source(ident)
+    sign_mode = kw["sign_mode"]
+    first_error = None
+    try:
+        first = _design_on(inputs, _inverse_factory(ident.model, sign_mode), ident.model,
+                           source, kw)
+    except NotInvertibleError as err:
+        first, first_error = None, err
+    if kw["goal"] != "no-overshoot" or (first is not None and _goal_met(first)):
+        if first is None:
+            raise first_error
+        return first
+    for rank, model in _ranked_models(ident)[:MODEL_FALLBACKS]:
+        try:
+            base = getattr(ident, "source", "hystnarx.inverse.identify_for_compensation")
+            d = _design_on(inputs, _inverse_factory(model, sign_mode), model,
+                           f"{base}; the model ranked {rank} of its search", kw)
+        except NotInvertibleError:
+            continue
+        if _goal_met(d):
+            why = ("its loop missed the goal" if first is not None else
+                   f"its compensated system could not be tuned ({first_error})")
+            note = (f"the identification's best model was set aside: {why}; the model "
+                    f"ranked {rank} (by held-out free-run error) meets it")
+            return dataclasses.replace(d, warnings=(*d.warnings, note))
+    if first is None:
+        raise first_error
+    return first
+
+
+def _goal_met(design: LoopDesign) -> bool:
+    return bool(design.tuning.target_met and design.verification.stable)
 
 
 def _ident_source(ident) -> str:
