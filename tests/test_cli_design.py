@@ -44,6 +44,9 @@ def test_design_json_contract_on_a_user_plant_file(tmp_path, capsys):
                 "tracking_rmse_uncompensated"):
         assert isinstance(data[key], float)
     assert isinstance(data["stable"], bool)
+    # the reference prefilter is part of the loop (null: no limit)
+    for key in ("reference_rate", "reference_accel"):
+        assert data[key] is None or (isinstance(data[key], float) and data[key] > 0)
 
 
 def test_design_bad_plant_spec(tmp_path, capsys):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -115,5 +116,8 @@ def _run_design(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
            f"without inverse {_fmt(s['tracking_rmse_uncompensated'])}")
     for w in d.warnings:
         ui.warn(w)
+    finite = lambda v: float(v) if math.isfinite(v) else None  # noqa: E731
     return {"command": "design", **s, "gains": g.to_dict(), "lead": d.lead,
+            "reference_rate": finite(d.tuning.reference_rate),
+            "reference_accel": finite(d.tuning.reference_accel),
             "warnings": list(d.warnings), "out": None if out is None else str(out)}
