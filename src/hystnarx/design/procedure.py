@@ -438,19 +438,26 @@ def _record(tc: float, loop: _Loop, worst: float) -> tuple[float, float, float, 
 
 
 def _search(loop: _Loop, tf, theta: float, lever: str, n_trials: int, band,
-            max_overshoot: float, trials: list):
+            max_overshoot: float, trials: list, seen: dict | None = None):
     """Trials until the goal is met: a limit cycle doubles τ_c; an overshoot halves the
     prefilter's ``lever`` (``"rate"`` or ``"accel"``), or doubles τ_c when there is no
-    prefilter or the last halving did not reduce it. Returns ``(best, last change)``."""
+    prefilter or the last halving did not reduce it. Returns ``(best, last change)``.
+
+    ``seen`` maps ``(τ_c, rate, acceleration)`` to the figures of trials already run (by an
+    earlier sequence); those are not run nor recorded again."""
+    seen = {} if seen is None else seen
     best = None
     tc = theta
     before_halving = None  # the worst overshoot before the last halving
     last = None
     for _ in range(n_trials):
         gains = simc(tf, controller="PI", tau_c=tc)
-        hold = _hold(tc + theta, loop.fs, loop.ramp_samples())
-        worst, cycles = _trial(loop, gains, TUNE_LEVELS, hold, band)
-        trials.append(_record(tc, loop, worst))
+        key = (tc, loop.max_step, loop.max_accel)
+        if key not in seen:
+            hold = _hold(tc + theta, loop.fs, loop.ramp_samples())
+            seen[key] = _trial(loop, gains, TUNE_LEVELS, hold, band)
+            trials.append(_record(tc, loop, seen[key][0]))
+        worst, cycles = seen[key]
         ok = worst <= max_overshoot - 1.0 and not cycles
         # the best trial: one without a limit cycle first, then the least overshoot
         if best is None or ok or (cycles, worst) < (best[4], best[2]):
@@ -499,9 +506,11 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
     def meets(b) -> bool:
         return b is not None and b[2] <= max_overshoot - 1.0 and not b[4]
 
+    seen: dict = {}
+
     def search(lever: str, n: int, accel: float):
         loop.max_step, loop.max_accel = rate0, accel
-        return _search(loop, tf, theta, lever, n, band, max_overshoot, trials)
+        return _search(loop, tf, theta, lever, n, band, max_overshoot, trials, seen)
 
     # the least restrictive prefilter first: the rate limit alone, at the fastest τ_c
     best, last = search("rate", 1 if math.isfinite(rate0) else TUNE_TRIALS, np.inf)
