@@ -320,9 +320,29 @@ def targets(row: dict) -> dict:
                          "(target < 1)")
         else:
             notes.append(f"information: NARX / PI-inverse RMSE {vs:.2f} (no target)")
+    within = best_narx_within_overshoot(row)
+    out["best_narx_within_overshoot"] = within
+    if within is not None:
+        w = m["pid"]["rmse"][half] / m[within]["rmse"][half]
+        out["ratio_vs_pid_within_overshoot"] = w
+        if within != best:
+            notes.append(f"information: the best structure with ≤ {TARGET_OVERSHOOT_PCT:g} % "
+                         f"overshoot on these steps is {within}, {w:.2f}× lower RMSE at ½ "
+                         "bandwidth than the PID alone (chosen on the test references, so "
+                         "no target)")
     out["notes"] = notes
     out["all_met"] = all(not n.startswith("MISSED") for n in notes)
     return out
+
+
+def best_narx_within_overshoot(row: dict, key: str = "sine_0.5bw") -> str | None:
+    """The NARX structure of least RMSE among those within the overshoot target, with no
+    NaN and the actuator within its limits (information: it is picked on the test steps)."""
+    ok = [(k, c["rmse"][key]) for k, c in row["methods"].items()
+          if k in NARX and "rmse" in c and c.get("overshoot_pct", math.inf)
+          <= TARGET_OVERSHOOT_PCT and not c["nan"] and c.get("u_within_limits", False)
+          and math.isfinite(c["rmse"][key])]
+    return min(ok, key=lambda c: c[1])[0] if ok else None
 
 
 def summarise(rows: list[dict], paper: dict | None) -> dict:

@@ -53,3 +53,27 @@ def test_bandwidth_of_a_known_loop():
     g = TransferFunction([1.0], [1.0, 0.0], time_unit="samples")
     bw = bench.closed_loop_bandwidth(PIDGains(kp=0.05, ki=0.0, time_unit="samples"), g, 1000.0)
     assert math.isclose(bw, 0.05 * 1000.0 / (2 * math.pi), rel_tol=5e-3)
+
+
+def test_best_structure_within_the_overshoot_target():
+    bench = _bench_module()
+
+    def cell(rmse, overshoot, nan=False, inside=True):
+        return {"rmse": {"sine_0.5bw": rmse}, "overshoot_pct": overshoot, "nan": nan,
+                "u_within_limits": inside}
+
+    row = {"plant": "x", "methods": {
+        "pid": cell(1.0, 0.0),
+        "narx-ff-consistent": cell(0.01, 20.0),  # best RMSE, overshoots
+        "narx-series-consistent": cell(0.1, 4.0),  # best within the target
+        "narx-series-previous": cell(0.05, 3.0, nan=True),  # a NaN: never chosen
+        "narx-ff-previous": cell(0.02, 2.0, inside=False),  # beyond the actuator's limits
+    }}
+    assert bench.best_narx(row) == "narx-ff-consistent"
+    assert bench.best_narx_within_overshoot(row) == "narx-series-consistent"
+    t = bench.targets(row)
+    assert math.isclose(t["ratio_vs_pid_within_overshoot"], 10.0)
+    assert not t["all_met"]  # the targets stay on the best-RMSE structure
+    assert any(n.startswith("information: the best structure") for n in t["notes"])
+    row["methods"]["narx-series-consistent"]["overshoot_pct"] = 6.0
+    assert bench.best_narx_within_overshoot(row) is None
