@@ -218,15 +218,16 @@ ZOO_CASES = [
     pytest.param("bouc-wen-actuator", "series"),
     # met since the design moves the feed-forward correction into the inverse's reference
     # when on the plant input it misses the goal on the tuning steps (closed_loop
-    # correction="reference"): was 9.7 % overshoot in verification; now 1.6 %, sine RMSE
-    # 1.458 against 1.502 without the inverse (the reference prefilter, 0.0197 per sample,
-    # still slows the sine)
+    # correction="reference"): was 9.7 % overshoot in verification; then 1.6 %, sine RMSE
+    # 1.458 against 1.502 without the inverse (the rate-halved prefilter slowed the sine);
+    # with the prefilter's acceleration limit 1.6 %, 0.035 against 1.502
     pytest.param("prandtl-ishlinskii", "feedforward"),
     # was 13.8 %: neither correction met the goal within the tuner's 8 trials (the rate,
     # halved once per trial from 7.3 per sample, had reached 0.23); 12 trials: 1.9 %
     pytest.param("bouc-wen-actuator", "feedforward"),
     # was 7.7 % overshoot and the prefilter slowed the sine to the RMSE without the
-    # inverse; now 1.3 %, sine RMSE 0.005 against 1.815 (correction="reference")
+    # inverse; now 1.3 %, sine RMSE 0.005 against 1.815 (correction="reference", where the
+    # rate limit alone meets the goal)
     pytest.param("backlash", "feedforward"),
 ]
 
