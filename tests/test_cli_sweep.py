@@ -61,7 +61,8 @@ def test_sweep_feedforward_structure(tmp_path, gains, capsys):
     for structure in ("series", "feedforward"):
         code = main(["sweep", "--plant", "backlash", "--model", str(tmp_path / "m.json"),
                      "--gains", str(gains), "--n", "2", "--levels", "1,-1", "--workers", "1",
-                     "--structure", structure, "--reference-rate", "0.01", "--json"])
+                     "--structure", structure, "--reference-rate", "0.01",
+                     "--reference-accel", "0.001", "--json"])
         out = capsys.readouterr()
         assert code == 0, out.err
         runs[structure] = json.loads(out.out)
@@ -74,3 +75,7 @@ def test_sweep_bad_reference_rate_is_one_line(gains, capsys):
     code = main(["sweep", "--plant", "backlash", "--gains", str(gains), "--n", "2",
                  "--reference-rate", "-1"])
     assert code == 2 and "--reference-rate" in capsys.readouterr().err
+    code = main(["sweep", "--plant", "backlash", "--gains", str(gains), "--n", "2",
+                 "--reference-accel", "0"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--reference-accel" in err and len(err.strip().splitlines()) == 1

@@ -29,6 +29,10 @@ def _configure_sweep(p: argparse.ArgumentParser) -> None:
                    help="compensated loop: largest reference change per sample the "
                         "controller sees (a prefilter, as 'hystnarx design' tunes it; "
                         "default none)")
+    p.add_argument("--reference-accel", type=float, metavar="PER_SAMPLE2",
+                   help="compensated loop: largest change per sample of the reference's "
+                        "change (the prefilter's acceleration limit, as 'hystnarx design' "
+                        "tunes it; default none)")
     p.add_argument("--n", type=int, default=100, help="number of plant variants (100)")
     p.add_argument("--tolerance", type=float, metavar="FRACTION",
                    help="circuit: every R, L, C within ± this fraction (default 0.05 for the "
@@ -102,7 +106,9 @@ def _run_sweep(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
                     compare_uncompensated=not args.no_uncompensated,
                     structure=args.structure,
                     reference_rate=(math.inf if args.reference_rate is None
-                                    else args.reference_rate))
+                                    else args.reference_rate),
+                    reference_accel=(math.inf if args.reference_accel is None
+                                     else args.reference_accel))
     tolerance = args.tolerance
     if tolerance is None and args.plant.startswith("circuit:"):
         tolerance = 0.05
