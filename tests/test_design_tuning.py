@@ -200,3 +200,15 @@ def test_tuner_takes_the_least_restrictive_prefilter_that_meets_the_goal(case):
     assert all(len(t) == 4 for t in rec.trials)
     assert rec.trials[-1][1:] == (expected[0], 1.0, expected[1])
 
+
+
+@pytest.mark.parametrize("tau, expected", [(20.0, 0.5 / 20.0), (0.5, math.inf),
+                                            (1.0, math.inf)])
+def test_first_acceleration_limit_is_the_rate_reached_in_one_time_constant(tau, expected):
+    from hystnarx.control import TransferFunction
+
+    tf = TransferFunction([2.0], [tau, 1.0], delay=1.0, time_unit="samples")
+    got = procedure._reference_accel_limit(tf, 0.5)
+    # no acceleration trials where the lag is at most one sample: the limit cannot bind
+    assert got == pytest.approx(expected, rel=1e-6) if math.isfinite(expected) else \
+        got == math.inf

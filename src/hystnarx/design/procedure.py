@@ -40,10 +40,11 @@ Stages (each recorded in the returned :class:`~hystnarx.design.result.LoopDesign
    hysteresis past the level): its rate starts at a quarter of the plant's fastest slew,
    ``K (u_max − u_min) / τ`` from the FOPDT approximation of its TF, and the least
    restrictive prefilter that meets the goal is kept — first the rate limit alone at the
-   fastest ``τ_c``; then (on plants that hold every output) up to 6 trials
-   (``ACCEL_TRIALS``) that halve an acceleration limit, starting from that rate reached in
-   one time constant ``τ`` (a step becomes an S-shaped move, while a smooth reference inside
-   the limits passes whole); then up to 12 trials (``TUNE_TRIALS``) that halve the rate. If
+   fastest ``τ_c``; then (on plants that hold every output and whose ``τ`` exceeds one
+   sample) up to 6 trials (``ACCEL_TRIALS``) that halve an acceleration limit, starting from
+   that rate reached in one time constant ``τ`` (a step becomes an S-shaped move, while a
+   smooth reference inside the limits passes whole); then up to 12 trials
+   (``TUNE_TRIALS``) that halve the rate. If
    none meets the goal, the one without a limit cycle and with
    the least overshoot is kept; on a plant with a band of outputs it cannot hold (below), one more
    step past the first that meets it, of the kind that got there, is kept if it meets the
@@ -896,19 +897,22 @@ SLEW_FRACTION = 0.25
 def _reference_accel_limit(tf, max_step: float) -> float:
     """The prefilter's first acceleration limit (output unit per sample²): the rate
     ``max_step`` reached in one time constant ``τ`` of the FOPDT approximation of the
-    plant's TF (at least one sample), the one the rate limit comes from.
+    plant's TF, the one the rate limit comes from; ``inf`` (no acceleration trials) when
+    ``τ`` is at most one sample or unknown.
 
     An inverse of a lag differentiates the reference; a rate limit alone leaves a corner at
     each end of a ramp, which the inverse turns into an input impulse that saturates the
     actuator. Limiting the acceleration rounds the corners, and a reference whose curvature
     stays inside the limit (a sine of amplitude ``A`` up to ``√(a/A)`` rad/sample) passes
-    whole."""
+    whole. A plant whose lag is shorter than a sample has no corner for the inverse to
+    sharpen at this sample rate, and the limit would not bind within a sample."""
     try:
         f = fopdt_approximation(tf)
-        tau = f.time_constant if f.time_constant > 0 else 1.0
     except HystnarxError:
-        tau = 1.0
-    return float(max_step) / max(float(tau), 1.0)
+        return np.inf
+    if not (f.time_constant > 1.0 and math.isfinite(f.time_constant)):
+        return np.inf
+    return float(max_step) / float(f.time_constant)
 
 
 def _reference_rate_limit(plant_tf, lo: float, hi: float) -> float:
