@@ -21,13 +21,16 @@ def test_limits_hold_and_steps_arrive_without_overshoot(seed):
     assert np.all(np.isfinite(z))
     assert np.max(np.abs(np.diff(z))) <= rate * (1 + 1e-12)
     assert np.max(np.abs(np.diff(z, 2))) <= accel * (1 + 1e-9)
+    checked = 0
     for i in range(1, r.size // hold):
         seg, a, b = z[i * hold:(i + 1) * hold], r[i * hold - 1], r[i * hold]
         if abs(z[i * hold - 1] - a) > 1e-12:
             continue  # the previous move was not finished
+        checked += 1
         # monotone approach: at most a fraction of one acceleration step past the level
         assert np.max((seg - b) * np.sign(b - a)) <= accel
         assert seg[-1] == pytest.approx(b, abs=1e-12)  # arrived within the hold
+    assert checked == r.size // hold - 1  # every move finished within its hold
 
 
 def test_infinite_acceleration_is_the_rate_limiter_bit_for_bit():
@@ -56,3 +59,14 @@ def test_a_reference_inside_both_limits_passes_whole_after_lock_on(seed):
     step = np.r_[np.zeros(100), np.ones(2000)]
     assert np.max(np.abs(np.diff(rate_limited(step, 0.01), 2))) == pytest.approx(0.01)
     assert np.max(np.abs(np.diff(rate_limited(step, 0.01, 1e-4), 2))) <= 1e-4 * (1 + 1e-9)
+
+
+def test_limits_must_be_positive():
+    from hystnarx.errors import InputError
+
+    r = np.zeros(10)
+    for kw in ({"max_step": 0.0}, {"max_step": -1.0}, {"max_step": float("nan")},
+               {"max_step": 1.0, "max_accel": 0.0}, {"max_step": 1.0, "max_accel": -1e-3}):
+        name = "max_accel" if "max_accel" in kw else "max_step"
+        with pytest.raises(InputError, match=name):
+            rate_limited(r, **kw)

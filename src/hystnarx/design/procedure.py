@@ -429,9 +429,14 @@ def _margin_trial(loop: _Loop, tf, theta: float, met, last, band, max_overshoot:
     worst, cycles = _trial(loop, gains, TUNE_LEVELS, _hold(tc + theta, loop.fs,
                                                          loop.ramp_samples()), band)
     trials.append(_record(tc, loop, worst))
-    if worst <= max_overshoot - 1.0 and not cycles:
+    if _meets_goal(worst, cycles, max_overshoot):
         return gains, tc, worst, loop.max_step, cycles, loop.max_accel
     return met
+
+
+def _meets_goal(worst: float, cycles: bool, max_overshoot: float) -> bool:
+    """The no-overshoot goal on the tuning steps: a 1-point margin, no limit cycle."""
+    return worst <= max_overshoot - 1.0 and not cycles
 
 
 def _record(tc: float, loop: _Loop, worst: float) -> tuple[float, float, float, float]:
@@ -459,7 +464,7 @@ def _search(loop: _Loop, tf, theta: float, lever: str, n_trials: int, band,
             seen[key] = _trial(loop, gains, TUNE_LEVELS, hold, band)
             trials.append(_record(tc, loop, seen[key][0]))
         worst, cycles = seen[key]
-        ok = worst <= max_overshoot - 1.0 and not cycles
+        ok = _meets_goal(worst, cycles, max_overshoot)
         # the best trial: one without a limit cycle first, then the least overshoot
         if best is None or ok or (cycles, worst) < (best[4], best[2]):
             best = (gains, tc, worst, loop.max_step, cycles, loop.max_accel)
@@ -505,7 +510,7 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
     rate0 = loop.max_step
 
     def meets(b) -> bool:
-        return b is not None and b[2] <= max_overshoot - 1.0 and not b[4]
+        return b is not None and _meets_goal(b[2], b[4], max_overshoot)
 
     seen: dict = {}
 
@@ -526,7 +531,7 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
         rated, last_rated = search("rate", TUNE_TRIALS, np.inf)
         if meets(rated) or (rated[4], rated[2]) < (best[4], best[2]):
             best, last = rated, last_rated
-    if band is not None and best[2] <= max_overshoot - 1.0 and not best[4]:
+    if band is not None and meets(best):
         best = _margin_trial(loop, tf, theta, best, last, band, max_overshoot, trials)
     gains, tc, worst, loop.max_step, _, loop.max_accel = best
     pm, gm, wc = _margins(gains, tf)

@@ -35,7 +35,7 @@ from ..closedloop import (
     loop_mode,
 )
 from ..control.pid import PID
-from ..errors import DivergenceError
+from ..errors import DivergenceError, InputError
 from ..inverse import InverseCompensator
 from ..plants.base import Plant
 from ..plants.callable import CallablePlant
@@ -87,6 +87,9 @@ def rate_limited(reference: np.ndarray, max_step: float,
     rate limit alone passes a slope but stops a ramp at once, which an inverse of a lag turns
     into an input impulse). Output units per sample and per sample².
     """
+    for name, limit in (("max_step", max_step), ("max_accel", max_accel)):
+        if not limit > 0.0:
+            raise InputError(name, f"must be positive (inf: no limit), got {limit!r}")
     r = np.ascontiguousarray(reference, dtype=np.float64)
     if not math.isfinite(max_accel):
         if not np.isfinite(max_step):
