@@ -21,7 +21,7 @@ import numpy as np
 
 from hystnarx.closedloop import closed_loop
 from hystnarx.design import design_loop, designed_loop
-from hystnarx.design.simulate import rate_limited
+from hystnarx.design.simulate import prefiltered
 from hystnarx.errors import HystnarxError
 from hystnarx.narx.model import textbook_model
 from hystnarx.plants.circuit import HystereticCircuit
@@ -50,7 +50,8 @@ def main() -> None:
             for level in (2.0, 4.0):
                 b = designed_loop(d)
                 r = np.r_[np.zeros(10), np.full(790, level)]
-                res = closed_loop(plant, rate_limited(r, b.reference_rate), pid=b.pid,
+                res = closed_loop(plant, prefiltered(plant, r, b.reference_rate,
+                                                     b.reference_accel), pid=b.pid,
                                   compensator=b.compensator, u_min=-10, u_max=10,
                                   u_rest=b.u_rest, on_divergence="result")
                 info = res.step_info()

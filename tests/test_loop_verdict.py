@@ -124,7 +124,7 @@ def test_deprecated_design_loop_for_is_a_thin_wrapper_over_design_loop(monkeypat
 def test_loop_design_on_another_plant_is_deterministic_and_judged():
     from hystnarx.closedloop import closed_loop as run
     from hystnarx.design import designed_loop
-    from hystnarx.design.simulate import rate_limited
+    from hystnarx.design.simulate import prefiltered
     from hystnarx.loop_design import describe, design_loop_for
     from hystnarx.narx.model import textbook_model
 
@@ -136,7 +136,7 @@ def test_loop_design_on_another_plant_is_deterministic_and_judged():
     assert describe(a) == describe(b)
     blocks = designed_loop(a)
     r = np.r_[np.zeros(10), np.full(790, 2.0)]
-    res = run(plant, rate_limited(r, blocks.reference_rate, blocks.reference_accel),
+    res = run(plant, prefiltered(plant, r, blocks.reference_rate, blocks.reference_accel),
               pid=blocks.pid,
               compensator=blocks.compensator, u_min=-10, u_max=10, u_rest=blocks.u_rest)
     # not every design settles (benchmarks/loop_design.py counts them); none passes silently

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from hystnarx.design.simulate import rate_limited
+from hystnarx.errors import InputError
 
 
 def _steps(rng, n_levels=40, hold=3000):
@@ -70,3 +71,33 @@ def test_limits_must_be_positive():
         name = "max_accel" if "max_accel" in kw else "max_step"
         with pytest.raises(InputError, match=name):
             rate_limited(r, **kw)
+
+
+@pytest.mark.parametrize("accel", [np.inf, 2e-4])
+def test_the_prefilter_starts_at_the_plants_output_not_at_the_reference(accel):
+    """Regression: a loop started at rest on a reference that begins elsewhere jumped to it
+    in one sample (the prefilter began at ``r[0]``), saturating the input at the start."""
+    from hystnarx.control import PID
+    from hystnarx.design import run_loop
+    from hystnarx.plants import make_plant
+
+    plant = make_plant("backlash")
+    y0 = float(plant.reset())
+    lo, hi = plant.output_range
+    level = y0 + 0.5 * (hi - lo)
+    r = np.full(3000, level)
+    rate = 0.002 * (hi - lo)
+    start = rate_limited(np.r_[y0, r], rate, accel)[1:]
+    assert rate_limited(r, rate, accel, start=y0) == pytest.approx(start, abs=0.0)
+    tol = accel if np.isfinite(accel) else 0.0  # the S-curve may end a fraction of a step past
+    assert np.all(np.diff(start) >= -tol) and 0.0 < start[0] - y0 <= rate
+    assert start[-1] == pytest.approx(level)
+    res = run_loop(plant, r, pid=PID(0.5, 5.0, dt=1.0 / plant.fs, u_min=-5.0, u_max=5.0),
+                   compensator=None, structure="series", u_min=-5.0, u_max=5.0,
+                   max_step=rate, max_accel=accel)
+    np.testing.assert_array_equal(res.reference, r)  # judged against the reference given
+    # the PID acts on the ramp's small lead, not on the whole distance at once (its
+    # integral alone would have moved the input by 50·ki·dt·(level − y0) ≈ 1.4 in 50 samples)
+    assert np.max(np.abs(res.u[:50] - res.u[0])) <= 0.8  # 0.57 from the ramp
+    with pytest.raises(InputError, match="start"):
+        rate_limited(r, rate, accel, start=np.nan)

@@ -63,7 +63,7 @@ from ._validation import as_signal, check_choice, check_scalar
 from .closedloop import CORRECTIONS, STRUCTURES, LoopResult, closed_loop
 from .control.pid import PID, PIDGains
 from .design.result import LoopDesign
-from .design.simulate import rate_limited
+from .design.simulate import prefiltered
 from .errors import DivergenceError, InputError
 from .execution import run_tasks, start_fork_server
 from .inverse import InverseCompensator
@@ -359,7 +359,7 @@ def _simulate(spec: LoopSpec, plant: Any, r: np.ndarray, *, compensator: Any,
         gains = spec.baseline_gains or spec.gains
         rate, accel = spec.baseline_reference_rate, spec.baseline_reference_accel
         limits = (spec.u_min, spec.u_max)
-    res = closed_loop(plant, rate_limited(r, rate, accel), pid=_pid(gains, plant.fs, limits),
+    res = closed_loop(plant, prefiltered(plant, r, rate, accel), pid=_pid(gains, plant.fs, limits),
                       compensator=compensator, noise_rms=spec.noise_rms, seed=noise_seed,
                       u_min=spec.u_min, u_max=spec.u_max, u_rest=spec.u_rest,
                       structure=spec.structure, correction=spec.correction,

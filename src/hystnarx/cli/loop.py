@@ -395,11 +395,11 @@ def _run_loop(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
                        max_accel=accel)
         res = dataclasses.replace(res, u_min=args.u_min, u_max=args.u_max)
     else:
-        from ..design.simulate import rate_limited
+        from ..design.simulate import prefiltered
 
-        # the designed loop's reference prefilter (its limits are part of the design); the
-        # run is judged against the reference asked for
-        res = loop.closed_loop(plant, rate_limited(reference, rate, accel), pid=pid,
+        # the designed loop's reference prefilter (its limits are part of the design), from
+        # the plant's initial output; the run is judged against the reference asked for
+        res = loop.closed_loop(plant, prefiltered(plant, reference, rate, accel), pid=pid,
                                compensator=compensator, noise_rms=args.noise_rms,
                                seed=args.seed, u_min=args.u_min, u_max=args.u_max,
                                u_rest=u_rest)

@@ -1123,7 +1123,9 @@ def designed_loop(design: LoopDesign) -> DesignedLoop:
     with :func:`~hystnarx.design.run_loop` (``max_step=reference_rate``,
     ``max_accel=reference_accel``), or, for the series structure on a compiled plant, with
     :func:`~hystnarx.closedloop.closed_loop` on
-    ``rate_limited(reference, reference_rate, reference_accel)``.
+    ``prefiltered(plant, reference, reference_rate, reference_accel)``
+    (:func:`~hystnarx.design.simulate.prefiltered`: the prefilter starts at the plant's
+    initial output).
 
     Parameters
     ----------

@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .._validation import check_choice
+from .._validation import check_choice, check_scalar
 from ..closedloop import (
     _FF_REFERENCE,
     _SERIES,
@@ -40,7 +40,7 @@ from ..inverse import InverseCompensator
 from ..plants.base import Plant
 from ..plants.callable import CallablePlant
 
-__all__ = ["rate_limited", "run_loop"]
+__all__ = ["prefiltered", "rate_limited", "run_loop"]
 
 
 @njit(cache=True)
@@ -77,7 +77,7 @@ def _accel_limited(r, max_step, max_accel):  # pragma: no cover - compiled
 
 
 def rate_limited(reference: np.ndarray, max_step: float,
-                 max_accel: float = math.inf) -> np.ndarray:
+                 max_accel: float = math.inf, *, start: float | None = None) -> np.ndarray:
     """The reference through the causal prefilter of a designed loop.
 
     Its change per sample is limited to ``max_step`` and, when ``max_accel`` is finite, the
@@ -86,16 +86,35 @@ def rate_limited(reference: np.ndarray, max_step: float,
     curvature are inside both limits passes unchanged once the prefilter has locked on; a
     rate limit alone passes a slope but stops a ramp at once, which an inverse of a lag turns
     into an input impulse). Output units per sample and per sample².
+
+    ``start`` is the prefilter's output before the first sample, at rest: the plant's
+    output when the loop starts (:func:`prefiltered`). Default the reference's first
+    value, i.e. already locked on.
     """
     for name, limit in (("max_step", max_step), ("max_accel", max_accel)):
         if not limit > 0.0:
             raise InputError(name, f"must be positive (inf: no limit), got {limit!r}")
     r = np.ascontiguousarray(reference, dtype=np.float64)
+    if start is not None:
+        start = check_scalar(start, "start")
+        limited = math.isfinite(max_step) or math.isfinite(max_accel)
+        if r.shape[0] and start != r[0] and limited:
+            return rate_limited(np.concatenate(([start], r)), max_step, max_accel)[1:]
     if not math.isfinite(max_accel):
         if not np.isfinite(max_step):
             return r.copy()
         return _rate_limited(r, float(max_step))
     return _accel_limited(r, float(max_step), float(max_accel))
+
+
+def prefiltered(plant: Plant, reference: np.ndarray, max_step: float,
+                max_accel: float = math.inf) -> np.ndarray:
+    """The reference a loop on ``plant`` follows: :func:`rate_limited` from the plant's
+    initial output, so a loop started at rest on a reference that begins elsewhere moves
+    there within the limits instead of in one sample."""
+    if not math.isfinite(max_step) and not math.isfinite(max_accel):
+        return rate_limited(reference, max_step, max_accel)
+    return rate_limited(reference, max_step, max_accel, start=float(plant.reset()))
 
 
 def _python_loop(plant: CallablePlant, pid, inv, mode, r, r_ahead, u_min, u_max, limit):
@@ -152,8 +171,9 @@ def run_loop(
 
     ``max_step`` limits the reference's change per sample before it reaches the controller
     and ``max_accel`` the change of that change (:func:`rate_limited`, a reference prefilter:
-    PID setpoint and feed-forward both follow the limited reference); the returned
-    ``reference`` is the one given.
+    PID setpoint and feed-forward both follow the limited reference, which starts from the
+    plant's initial output, :func:`prefiltered`); the returned ``reference`` is the one
+    given.
 
     The PID starts bumplessly: at the plant's initial output with a series inverse, at 0
     (no correction) in the feed-forward structure, at ``u_rest`` without an inverse. The
@@ -165,7 +185,7 @@ def run_loop(
         ``|y_k| > limit`` or a non-finite output.
     """
     given = np.ascontiguousarray(reference, dtype=np.float64)
-    r = rate_limited(given, max_step, max_accel)
+    r = prefiltered(plant, given, max_step, max_accel)
     n = r.shape[0]
     if not isinstance(plant, CallablePlant):
         res = closed_loop(plant, r, pid=pid, compensator=compensator, structure=structure,
