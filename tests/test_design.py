@@ -328,23 +328,34 @@ def test_feedforward_keeps_the_input_form_when_the_reference_form_cannot_be_tune
     assert any("correction='reference'" in w and "cannot" in w for w in d.warnings)
 
 
-def _fake_design(met: bool, stable: bool = True, name: str = ""):
+def _fake_design(met: bool, stable: bool = True, name: str = "", score: float = 1.0):
     from types import SimpleNamespace
 
     return SimpleNamespace(tuning=SimpleNamespace(target_met=met),
                            verification=SimpleNamespace(stable=stable), name=name,
-                           warnings=())
+                           warnings=(), score=score)
+
+
+INF = float("inf")
 
 
 @pytest.mark.parametrize("outcomes, expected, noted", [
-    ((True,), "best", False),  # the best model meets the goal: nothing else is tried
-    ((False, True), "rank 2", True),
-    ((False, False, True), "rank 3", True),
-    ((False, False, False), "best", False),  # none meets it: the best model's loop is kept
-    (("error", True), "rank 2", True),  # its compensated system cannot be tuned
+    # (met, selection score) per model of the ranking, best first; the score is
+    # (overshoot on the selection steps, at least the bound 5 %; RMSE on the selection sines)
+    (((True, (5.0, 1.0)),), "best", False),
+    (((True, (5.0, 1.0)), (True, (5.0, 2.0)), (True, (5.0, 3.0))), "best", False),
+    (((True, (5.0, 1.0)), (True, (5.0, 0.5)), (True, (5.0, 0.7))), "rank 2", True),
+    (((True, (5.0, 1.0)), (True, (8.0, 0.1))), "best", False),  # tracks better, overshoots
+    (((True, (9.0, 0.1)), (True, (6.0, 2.0))), "rank 2", True),  # overshoots least
+    (((False, (5.0, 0.1)), (True, (5.0, 1.0))), "rank 2", True),  # the best misses the goal
+    (((False, (5.0, 0.1)), (False, (5.0, 0.1)), (True, (5.0, 2.0))), "rank 3", True),
+    (((False, (5.0, 0.1)), (False, (5.0, 0.1)), (False, (5.0, 0.1))), "best", False),
+    (((True, (INF, INF)), (True, (INF, INF))), "best", False),  # a tie: the better rank
+    (("error", (True, (5.0, 1.0))), "rank 2", True),  # its compensated system cannot be tuned
+    (((True, (5.0, 1.0)), "error", (True, (5.0, 0.9))), "rank 3", True),
 ])
-def test_design_tries_the_rankings_next_models_when_the_best_misses(monkeypatch, outcomes,
-                                                                    expected, noted):
+def test_design_keeps_the_ranked_model_that_meets_the_goal_and_tracks_best(
+        monkeypatch, outcomes, expected, noted):
     import dataclasses
     from types import SimpleNamespace
 
@@ -357,12 +368,13 @@ def test_design_tries_the_rankings_next_models_when_the_best_misses(monkeypatch,
     def design_on(inputs, make, model, source, kw):
         i = names.index(model.label)
         calls.append(model.label)
-        out = outcomes[i] if i < len(outcomes) else False
+        out = outcomes[i] if i < len(outcomes) else (False, (5.0, 0.0))
         if out == "error":
             raise NotInvertibleError("the compensated system does not follow")
-        return _fake_design(out, name=model.label)
+        return _fake_design(out[0], name=model.label, score=out[1])
 
     monkeypatch.setattr(procedure, "_design_on", design_on)
+    monkeypatch.setattr(procedure, "_selection_score", lambda d, bound: d.score)
     monkeypatch.setattr(procedure, "_ident_source", lambda ident: "test")
     monkeypatch.setattr(procedure, "_ranked_models",
                         lambda ident: [(r, models[n]) for r, n in ((2, "rank 2"), (3, "rank 3"),
@@ -370,10 +382,10 @@ def test_design_tries_the_rankings_next_models_when_the_best_misses(monkeypatch,
     monkeypatch.setattr(dataclasses, "replace",
                         lambda d, **kw: SimpleNamespace(**{**vars(d), **kw}))
     inputs = SimpleNamespace(ident=SimpleNamespace(model=models["best"]))
-    kw = {"goal": "no-overshoot", "sign_mode": "consistent"}
+    kw = {"goal": "no-overshoot", "sign_mode": "consistent", "max_overshoot": 5.0}
     d = procedure._narx_design(inputs, kw)
     assert d.name == expected
-    assert calls == names[:min(len(outcomes), 1 + procedure.MODEL_FALLBACKS)]
+    assert calls == names[:1 + procedure.MODEL_FALLBACKS]  # every candidate is designed
     assert any("set aside" in w for w in d.warnings) == noted
     # other goals never change the model
     calls.clear()
@@ -383,6 +395,16 @@ def test_design_tries_the_rankings_next_models_when_the_best_misses(monkeypatch,
     else:
         assert procedure._narx_design(inputs, {**kw, "goal": "phase-margin"}).name == "best"
     assert calls == ["best"]
+
+
+def test_the_design_chooses_on_other_references_than_it_reports():
+    from hystnarx.design import procedure
+
+    # the design reports its verification sine and steps: it must not choose on them
+    assert procedure.SINE_HZ not in procedure.SELECTION_SINES_HZ
+    assert min(procedure.SELECTION_SINES_HZ) < procedure.SINE_HZ < max(
+        procedure.SELECTION_SINES_HZ)
+    assert not set(procedure.SELECTION_LEVELS) & set(procedure.VERIFY_LEVELS)
 
 
 def test_design_raises_the_best_models_error_when_no_model_can_be_tuned(monkeypatch):
@@ -418,4 +440,29 @@ def test_circuit_seed_2_design_meets_the_goal_with_the_rankings_next_model():
     print("seed 2: overshoot", d.verification.overshoot_pct, "sine RMSE",
           d.verification.sine_rmse, d.model_source)
     assert d.tuning.target_met and d.verification.overshoot_pct <= 5.0
+
+
+@pytest.mark.slow
+def test_circuit_seed_3_design_tracks_the_sine_better_than_the_pid_alone():
+    seed = 3
+    # regression: with the prefilter starting at the plant's output, the seed-3 design's
+    # best-ranked model met the goal only with a prefilter so slow that its loop tracked the
+    # verification sine worse than the PID alone (4.37 against 4.05 V); the ranking's second
+    # model meets the goal too and tracks it at 0.07 V. The design now chooses among the
+    # models that meet the goal on its selection steps and sines.
+    import dataclasses
+
+    from hystnarx.design import procedure
+    from hystnarx.experiments.acquisition import make_plant
+    from hystnarx.experiments.config import ReproduceConfig
+
+    cfg = ReproduceConfig(seed=seed).resolved()
+    inputs = procedure.prepare_design(make_plant(cfg, 9), u_min=-cfg.u_limit,
+                                      u_max=cfg.u_limit, fs=cfg.fs, seed=seed,
+                                      identification_s=cfg.identification_s)
+    d = procedure.design_variant(inputs, compensator="narx", structure="series")
+    base = procedure.design_variant(dataclasses.replace(inputs, notes=()), compensator=None,
+                                    structure="series")
+    assert d.tuning.target_met and d.verification.overshoot_pct <= 5.0
+    assert d.verification.sine_rmse < 0.5 * base.verification.sine_rmse
     assert any("set aside" in w for w in d.warnings)

@@ -713,8 +713,9 @@ def design_variant(
     return dataclasses.replace(design, timings=timings)
 
 
-#: Models of the identification's ranking the design tries after the best one, when the
-#: best one's loop misses the no-overshoot goal (:func:`_narx_design`).
+#: Models of the identification's ranking the design also designs after the best one, with
+#: the no-overshoot goal; it keeps the one that meets the goal and tracks the selection sines
+#: best (:func:`_narx_design`).
 MODEL_FALLBACKS = 2
 
 
@@ -750,15 +751,17 @@ def _ranked_models(ident) -> list[tuple[int, Any]]:
 
 
 def _narx_design(inputs: DesignInputs, kw: dict) -> LoopDesign:
-    """The NARX-inverse loop on the chosen model; with goal ``"no-overshoot"``, when its loop
-    misses the goal (or its compensated system cannot be tuned), the next models of the
-    identification's ranking (``MODEL_FALLBACKS`` at most) until one meets it.
+    """The NARX-inverse loop; with goal ``"no-overshoot"`` the best model of the
+    identification's ranking and the next ``MODEL_FALLBACKS`` are each designed, and of
+    those whose loop meets the goal the one that does best on the selection steps and sines
+    (:func:`_selection_score`) is kept; when none meets it, the best model's loop.
 
     The ranking orders models by free-run error on held-out data, which says little about
     how the inverse behaves inside a loop: on the circuit at seed 2 the best model (the
     paper's eq. 13 structure, held-out nRMSE 0.238) has large sign terms whose inverse
     jumps at every reversal of the PID output (22.8 % overshoot), and the second (0.250,
-    nearly linear) meets the goal (3.0 %)."""
+    nearly linear) meets the goal (3.0 %); at seed 3 the best model's loop meets the goal
+    only with a prefilter so slow that it tracks the sine worse than the PID alone."""
     ident = inputs.ident
     source = _ident_source(ident)
     sign_mode = kw["sign_mode"]
@@ -768,26 +771,83 @@ def _narx_design(inputs: DesignInputs, kw: dict) -> LoopDesign:
                            source, kw)
     except NotInvertibleError as err:
         first, first_error = None, err
-    if kw["goal"] != "no-overshoot" or (first is not None and _goal_met(first)):
+    if kw["goal"] != "no-overshoot":
         if first is None:
             raise first_error
         return first
+    met = [] if first is None or not _goal_met(first) else [(1, first)]
+    base = getattr(ident, "source", "hystnarx.inverse.identify_for_compensation")
     for rank, model in _ranked_models(ident)[:MODEL_FALLBACKS]:
         try:
-            base = getattr(ident, "source", "hystnarx.inverse.identify_for_compensation")
             d = _design_on(inputs, _inverse_factory(model, sign_mode), model,
                            f"{base}; the model ranked {rank} of its search", kw)
         except NotInvertibleError:
             continue
         if _goal_met(d):
-            why = ("its loop missed the goal" if first is not None else
-                   f"its compensated system could not be tuned ({first_error})")
-            note = (f"the identification's best model was set aside: {why}; the model "
-                    f"ranked {rank} (by held-out free-run error) meets it")
-            return dataclasses.replace(d, warnings=(*d.warnings, note))
+            met.append((rank, d))
+    if not met:
+        if first is None:
+            raise first_error
+        return first
+    max_overshoot = kw["max_overshoot"]
+    scored = [(_selection_score(d, max_overshoot), rank, d) for rank, d in met]
+    score, rank, chosen = min(scored, key=lambda t: (t[0], t[1]))
+    if rank == 1:
+        return chosen
     if first is None:
-        raise first_error
-    return first
+        why = f"its compensated system could not be tuned ({first_error})"
+    elif not _goal_met(first):
+        why = "its loop missed the goal"
+    else:
+        ov, rmse = _selection_score(first, max_overshoot)
+        why = (f"on the selection steps and sines its loop overshoots {ov:.3g} % and tracks "
+               f"with RMSE {rmse:.3g}, against {score[0]:.3g} % and {score[1]:.3g}")
+    note = (f"the identification's best model was set aside: {why}; the model ranked "
+            f"{rank} (by held-out free-run error) meets the goal and does best on the "
+            "selection steps and sines")
+    return dataclasses.replace(chosen, warnings=(*chosen.warnings, note))
+
+
+#: Sines (Hz) and steps (fractions of the output range, from the plant at rest) on which
+#: the design chooses among the ranking's models whose loops meet the goal
+#: (:func:`_narx_design`): sines either side of the verification sine (``SINE_HZ``), small
+#: steps with reversals unlike the verification's, so that the figures the design reports
+#: are not the ones it chose on.
+SELECTION_SINES_HZ = (1.25, 3.0)
+SELECTION_LEVELS = (0.58, 0.52, 0.57, 0.45, 0.51)
+
+
+def _selection_score(design: LoopDesign, max_overshoot: float) -> tuple[float, float]:
+    """``(max(worst overshoot on the selection steps, max_overshoot), worst RMSE on the
+    selection sines)``, compared in that order: among loops within the overshoot bound the
+    one that tracks best, else the one that overshoots least (``inf`` when the loop
+    diverges). Steps and sines last as long as the verification's."""
+    loop = design.runner
+    fs = loop.fs
+    mid, span = 0.5 * (loop.y_lo + loop.y_hi), loop.y_hi - loop.y_lo
+    pre = round(PREROLL_S * fs)
+    gains = design.tuning.gains
+    hold = design.verification.step_run.y.shape[0] // (len(VERIFY_LEVELS) + 1)
+    y0 = float(loop.plant.reset())
+    targets = [loop.y_lo + f * span for f in SELECTION_LEVELS]
+    r = np.concatenate([np.full(pre, y0)] + [np.full(hold, t) for t in targets])
+    try:
+        res = loop.run(r, gains)
+        worst_ov = max(step_quality(res.y[pre + i * hold:pre + (i + 1) * hold],
+                                    res.u[pre + i * hold:pre + (i + 1) * hold], level=t,
+                                    fs=fs, y_initial=p).overshoot_pct
+                       for i, (t, p) in enumerate(zip(targets, [y0, *targets[:-1]])))
+        worst_rmse = 0.0
+        for hz in SELECTION_SINES_HZ:
+            t = np.arange(round(3.0 * fs / hz)) / fs
+            ref = np.concatenate([np.full(pre, mid),
+                                  mid + SINE_AMPLITUDE * span * np.sin(2 * np.pi * hz * t)])
+            y = loop.run(ref, gains).y
+            skip = pre + round(fs / hz)
+            worst_rmse = max(worst_rmse, float(np.sqrt(np.mean((y[skip:] - ref[skip:]) ** 2))))
+    except DivergenceError:
+        return math.inf, math.inf
+    return max(float(worst_ov), float(max_overshoot)), worst_rmse
 
 
 def _goal_met(design: LoopDesign) -> bool:
