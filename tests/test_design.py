@@ -466,3 +466,21 @@ def test_circuit_seed_3_design_tracks_the_sine_better_than_the_pid_alone():
     assert d.tuning.target_met and d.verification.overshoot_pct <= 5.0
     assert d.verification.sine_rmse < 0.5 * base.verification.sine_rmse
     assert any("set aside" in w for w in d.warnings)
+
+
+def test_ranked_models_skip_the_chosen_model_and_repeats():
+    from types import SimpleNamespace
+
+    from hystnarx.design import procedure
+
+    def model(terms, *coefficients):
+        return SimpleNamespace(terms=terms, coefficients=np.array(coefficients))
+
+    chosen = model(("a",), 1.0)
+    ranked = {1: model(("a",), 1.0), 2: model(("b",), 2.0), 3: model(("b",), 2.0),
+              4: model(("b",), 2.5), 5: model(("a",), 1.0)}
+    search = SimpleNamespace(rows=[{"rank": r} for r in (3, 1, 5, 2, 4)] + [{"rank": None}],
+                             model=lambda row: ranked[row["rank"]])
+    out = procedure._ranked_models(SimpleNamespace(model=chosen, search=search))
+    assert [r for r, _ in out] == [2, 4]  # rank 3 repeats rank 2, ranks 1 and 5 the chosen
+    assert procedure._ranked_models(SimpleNamespace(model=chosen, search=None)) == []

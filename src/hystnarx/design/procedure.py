@@ -738,14 +738,17 @@ def _inverse_factory(model, sign_mode: str):
 
 
 def _ranked_models(ident) -> list[tuple[int, Any]]:
-    """The identification's invertible models after the chosen one, best first."""
+    """The identification's invertible models after the chosen one, best first, each once
+    (a search may rank the same model twice, e.g. a refinement that changed nothing)."""
     search = getattr(ident, "search", None)
     rows = [] if search is None else [r for r in search.rows if r.get("rank")]
-    out = []
+    out: list[tuple[int, Any]] = []
+    seen = [ident.model]
     for r in sorted(rows, key=lambda r: r["rank"]):
         m = search.model(r)
-        if m.terms != ident.model.terms or not np.array_equal(m.coefficients,
-                                                              ident.model.coefficients):
+        if not any(m.terms == o.terms and np.array_equal(m.coefficients, o.coefficients)
+                   for o in seen):
+            seen.append(m)
             out.append((int(r["rank"]), m))
     return out
 
@@ -800,8 +803,12 @@ def _narx_design(inputs: DesignInputs, kw: dict) -> LoopDesign:
         why = "its loop missed the goal"
     else:
         ov, rmse = _selection_score(first, max_overshoot)
-        why = (f"on the selection steps and sines its loop overshoots {ov:.3g} % and tracks "
-               f"with RMSE {rmse:.3g}, against {score[0]:.3g} % and {score[1]:.3g}")
+
+        def pct(x: float) -> str:
+            return f"≤ {max_overshoot:g} %" if x <= max_overshoot else f"{x:.3g} %"
+
+        why = (f"on the selection steps and sines its loop overshoots {pct(ov)} and tracks "
+               f"with RMSE {rmse:.3g}, against {pct(score[0])} and {score[1]:.3g}")
     note = (f"the identification's best model was set aside: {why}; the model ranked "
             f"{rank} (by held-out free-run error) meets the goal and does best on the "
             "selection steps and sines")
