@@ -714,8 +714,8 @@ def design_variant(
 
 
 #: Models of the identification's ranking the design also designs after the best one, with
-#: the no-overshoot goal; it keeps the one that meets the goal and tracks the selection sines
-#: best (:func:`_narx_design`).
+#: the no-overshoot goal; of those whose loop meets the goal it keeps the one that does best
+#: on the selection steps and sines (:func:`_narx_design`).
 MODEL_FALLBACKS = 2
 
 
@@ -763,7 +763,7 @@ def _narx_design(inputs: DesignInputs, kw: dict) -> LoopDesign:
     how the inverse behaves inside a loop: on the circuit at seed 2 the best model (the
     paper's eq. 13 structure, held-out nRMSE 0.238) has large sign terms whose inverse
     jumps at every reversal of the PID output (22.8 % overshoot), and the second (0.250,
-    nearly linear) meets the goal (3.0 %); at seed 3 the best model's loop meets the goal
+    nearly linear) meets the goal (3.1 %); at seed 3 the best model's loop meets the goal
     only with a prefilter so slow that it tracks the sine worse than the PID alone."""
     ident = inputs.ident
     source = _ident_source(ident)
@@ -793,16 +793,17 @@ def _narx_design(inputs: DesignInputs, kw: dict) -> LoopDesign:
             raise first_error
         return first
     max_overshoot = kw["max_overshoot"]
-    scored = [(_selection_score(d, max_overshoot), rank, d) for rank, d in met]
-    score, rank, chosen = min(scored, key=lambda t: (t[0], t[1]))
+    scores = {rank: _selection_score(d, max_overshoot) for rank, d in met}
+    rank, chosen = min(met, key=lambda rd: (scores[rd[0]], rd[0]))
     if rank == 1:
         return chosen
+    score = scores[rank]
     if first is None:
         why = f"its compensated system could not be tuned ({first_error})"
-    elif not _goal_met(first):
+    elif 1 not in scores:
         why = "its loop missed the goal"
     else:
-        ov, rmse = _selection_score(first, max_overshoot)
+        ov, rmse = scores[1]
 
         def pct(x: float) -> str:
             return f"≤ {max_overshoot:g} %" if x <= max_overshoot else f"{x:.3g} %"
