@@ -137,6 +137,13 @@ def test_reproduce_states_what_design_loop_met(quick_run):
         s["limit_cycle_free"] for s in d["steps"] if not s["in_gap"])
     assert "Seed 3: overshoot" in (out / "report.html").read_text(encoding="utf-8")
     assert d["tuning_trials"] and all(len(t) == 4 for t in d["tuning_trials"])
+    # which model the loop compensates with, and why when the design set the best aside
+    from html import escape
+
+    html = (out / "report.html").read_text(encoding="utf-8")
+    assert d["model_source"] and "Model for compensation: " in html
+    assert isinstance(d["warnings"], list)
+    assert all(escape(w, quote=False) in html for w in d["warnings"] if "set aside" in w)
     # the band the design finds by slow sweeps agrees with the DC curve's folds
     (a, b), (g0, g1) = d["no_hold_band"], m["output_gap"]
     assert a < 0.0 < b and g0 - 0.5 <= a and b <= g1 + 0.5

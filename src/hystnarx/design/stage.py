@@ -93,7 +93,10 @@ class DesignStage:
             "gains": self.design.gains.to_dict(),
             "tuning_rule": self.design.tuning.rule,
             "tuning_target_met": self.design.tuning.target_met,
-            # (τ_c in samples, reference rate per sample, worst overshoot %) per trial
+            "model_source": self.design.model_source,
+            "warnings": list(self.design.warnings),
+            # (τ_c in samples, reference rate per sample, worst overshoot %, acceleration
+            # limit per sample²) per trial
             "tuning_trials": [[_num(v) for v in t] for t in self.design.tuning.trials],
             "tf_nrmse": _num(self.design.tf_nrmse),
             "lead": self.design.lead,

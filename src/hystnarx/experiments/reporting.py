@@ -197,6 +197,9 @@ def _design(rep: Report, res: ReproduceResult, figs: dict[str, Path]) -> None:
         f"Tracking RMSE on mid + 0.35·span·sin(4πt): "
         f"{_fmt3(summ['tracking_rmse_compensated'])} V with the inverse, "
         f"{_fmt3(summ['tracking_rmse_uncompensated'])} V without.")
+    rep.paragraph(f"Model for compensation: {d.model_source}.")
+    if d.warnings:
+        rep.paragraph("The design's warnings: " + "; ".join(d.warnings) + ".")
     rep.paragraph(f"Seed {res.config.seed}: {stage.statement()}.")
     rep.table(
         [[s.level, "yes" if s.in_gap else "no", s.overshoot_pct, s.ripple_pct, s.sse_pct,
