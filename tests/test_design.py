@@ -387,6 +387,10 @@ def test_design_keeps_the_ranked_model_that_meets_the_goal_and_tracks_best(
     assert d.name == expected
     assert calls == names[:1 + procedure.MODEL_FALLBACKS]  # every candidate is designed
     assert any("set aside" in w for w in d.warnings) == noted
+    # the verification's large steps do not show a small-step overshoot: a warning does
+    chosen = outcomes[names.index(expected)]
+    small = chosen != "error" and chosen[0] and chosen[1][0] > 5.0
+    assert any("on small steps from rest" in w for w in d.warnings) == small
     # other goals never change the model
     calls.clear()
     if outcomes[0] == "error":

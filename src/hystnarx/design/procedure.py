@@ -795,25 +795,32 @@ def _narx_design(inputs: DesignInputs, kw: dict) -> LoopDesign:
     max_overshoot = kw["max_overshoot"]
     scores = {rank: _selection_score(d, max_overshoot) for rank, d in met}
     rank, chosen = min(met, key=lambda rd: (scores[rd[0]], rd[0]))
-    if rank == 1:
-        return chosen
     score = scores[rank]
-    if first is None:
-        why = f"its compensated system could not be tuned ({first_error})"
-    elif 1 not in scores:
-        why = "its loop missed the goal"
-    else:
-        ov, rmse = scores[1]
 
-        def pct(x: float) -> str:
-            return f"≤ {max_overshoot:g} %" if x <= max_overshoot else f"{x:.3g} %"
+    def pct(x: float) -> str:
+        return f"≤ {max_overshoot:g} %" if x <= max_overshoot else f"{x:.3g} %"
 
-        why = (f"on the selection steps and sines its loop overshoots {pct(ov)} and tracks "
-               f"with RMSE {rmse:.3g}, against {pct(score[0])} and {score[1]:.3g}")
-    note = (f"the identification's best model was set aside: {why}; the model ranked "
-            f"{rank} (by held-out free-run error) meets the goal and does best on the "
-            "selection steps and sines")
-    return dataclasses.replace(chosen, warnings=(*chosen.warnings, note))
+    notes = []
+    if rank != 1:
+        if first is None:
+            why = f"its compensated system could not be tuned ({first_error})"
+        elif 1 not in scores:
+            why = "its loop missed the goal"
+        else:
+            ov, rmse = scores[1]
+            why = (f"on the selection steps and sines its loop overshoots {pct(ov)} and "
+                   f"tracks with RMSE {rmse:.3g}, against {pct(score[0])} and {score[1]:.3g}")
+        notes.append(f"the identification's best model was set aside: {why}; the model ranked "
+                     f"{rank} (by held-out free-run error) meets the goal and does best on "
+                     "the selection steps and sines")
+    if score[0] > max_overshoot:
+        # the verification steps (20-60 % of the range) do not show it: say so
+        notes.append(f"on small steps from rest (the selection steps, 6-12 % of the output "
+                     f"range) the loop overshoots {pct(score[0])}, beyond the goal's "
+                     f"{max_overshoot:g} % that the larger verification steps meet")
+    if not notes:
+        return chosen
+    return dataclasses.replace(chosen, warnings=(*chosen.warnings, *notes))
 
 
 #: Sines (Hz) and steps (fractions of the output range, from the plant at rest) on which
