@@ -547,18 +547,23 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
                         float(loop.max_accel)), tc + theta
 
 
+def _sine_reference(loop: _Loop, hz: float, n: int) -> tuple[np.ndarray, int]:
+    """``PREROLL_S`` at mid-range, then ``n`` samples of a sine of ``SINE_AMPLITUDE`` of the
+    output range at ``hz``; returns the reference and the pre-roll's length."""
+    mid, span = 0.5 * (loop.y_lo + loop.y_hi), loop.y_hi - loop.y_lo
+    pre = round(PREROLL_S * loop.fs)
+    t = np.arange(n) / loop.fs
+    return np.concatenate([np.full(pre, mid),
+                           mid + SINE_AMPLITUDE * span * np.sin(2 * np.pi * hz * t)]), pre
+
+
 def _verify(loop: _Loop, gains: PIDGains, tau_cl: float,
             band: tuple[float, float] | None = None) -> LoopVerification:
     """Steps to ``VERIFY_LEVELS`` and the sine; a limit cycle (or a step never settled)
     makes the loop unstable only at levels outside ``band`` (:func:`_no_hold_band`)."""
     hold = _hold(tau_cl, loop.fs, loop.ramp_samples())
     run, steps = loop.steps(gains, VERIFY_LEVELS, hold)
-    fs = loop.fs
-    mid, span = 0.5 * (loop.y_lo + loop.y_hi), loop.y_hi - loop.y_lo
-    pre = round(PREROLL_S * fs)
-    t = np.arange(round(2.0 * fs)) / fs
-    ref = np.concatenate([np.full(pre, mid),
-                          mid + SINE_AMPLITUDE * span * np.sin(2 * np.pi * SINE_HZ * t)])
+    ref, pre = _sine_reference(loop, SINE_HZ, round(2.0 * loop.fs))
     try:
         sine = loop.run(ref, gains)
         rmse = float(np.sqrt(np.mean((sine.y[pre:] - ref[pre:]) ** 2)))
@@ -839,7 +844,7 @@ def _selection_score(design: LoopDesign, max_overshoot: float) -> tuple[float, f
     diverges). Steps and sines last as long as the verification's."""
     loop = design.runner
     fs = loop.fs
-    mid, span = 0.5 * (loop.y_lo + loop.y_hi), loop.y_hi - loop.y_lo
+    span = loop.y_hi - loop.y_lo
     pre = round(PREROLL_S * fs)
     gains = design.tuning.gains
     hold = design.verification.step_run.y.shape[0] // (len(VERIFY_LEVELS) + 1)
@@ -854,9 +859,7 @@ def _selection_score(design: LoopDesign, max_overshoot: float) -> tuple[float, f
                        for i, (t, p) in enumerate(zip(targets, [y0, *targets[:-1]])))
         worst_rmse = 0.0
         for hz in SELECTION_SINES_HZ:
-            t = np.arange(round(3.0 * fs / hz)) / fs
-            ref = np.concatenate([np.full(pre, mid),
-                                  mid + SINE_AMPLITUDE * span * np.sin(2 * np.pi * hz * t)])
+            ref, _ = _sine_reference(loop, hz, round(3.0 * fs / hz))
             y = loop.run(ref, gains).y
             skip = pre + round(fs / hz)
             worst_rmse = max(worst_rmse, float(np.sqrt(np.mean((y[skip:] - ref[skip:]) ** 2))))
