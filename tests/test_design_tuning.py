@@ -208,7 +208,8 @@ def test_first_acceleration_limit_is_the_rate_reached_in_one_time_constant(tau, 
     from hystnarx.control import TransferFunction
 
     tf = TransferFunction([2.0], [tau, 1.0], delay=1.0, time_unit="samples")
-    got = procedure._reference_accel_limit(tf, 0.5)
+    got = procedure._reference_accel_limit(procedure._plant_fopdt(tf), 0.5)
+    assert procedure._reference_accel_limit(None, 0.5) == math.inf  # no FOPDT: no trials
     # no acceleration trials where the lag is at most one sample: the limit cannot bind
     assert got == pytest.approx(expected, rel=1e-6) if math.isfinite(expected) else \
         got == math.inf

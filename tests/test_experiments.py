@@ -142,8 +142,8 @@ def test_reproduce_states_what_design_loop_met(quick_run):
 
     html = (out / "report.html").read_text(encoding="utf-8")
     assert d["model_source"] and "Model for compensation: " in html
-    assert isinstance(d["warnings"], list)
-    assert all(escape(w, quote=False) in html for w in d["warnings"] if "set aside" in w)
+    assert d["warnings"]  # this run's design notes the circuit's band, for one
+    assert all(escape(w, quote=False) in html for w in d["warnings"])
     # the band the design finds by slow sweeps agrees with the DC curve's folds
     (a, b), (g0, g1) = d["no_hold_band"], m["output_gap"]
     assert a < 0.0 < b and g0 - 0.5 <= a and b <= g1 + 0.5

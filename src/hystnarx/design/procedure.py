@@ -977,7 +977,16 @@ def _plant_tf(plant, lo, hi, fs, seed):
 SLEW_FRACTION = 0.25
 
 
-def _reference_accel_limit(tf, max_step: float) -> float:
+def _plant_fopdt(tf):
+    """The FOPDT approximation of the plant's TF both prefilter limits start from, or
+    ``None`` when it has none."""
+    try:
+        return fopdt_approximation(tf)
+    except HystnarxError:
+        return None
+
+
+def _reference_accel_limit(f, max_step: float) -> float:
     """The prefilter's first acceleration limit (output unit per sample²): the rate
     ``max_step`` reached in one time constant ``τ`` of the FOPDT approximation of the
     plant's TF, the one the rate limit comes from; ``inf`` (no acceleration trials) when
@@ -988,30 +997,25 @@ def _reference_accel_limit(tf, max_step: float) -> float:
     actuator. Limiting the acceleration rounds the corners, and a reference whose curvature
     stays inside the limit (a sine of amplitude ``A`` up to ``√(a/A)`` rad/sample) passes
     whole. A plant whose lag is shorter than a sample has no corner for the inverse to
-    sharpen at this sample rate, and the limit would not bind within a sample."""
-    try:
-        f = fopdt_approximation(tf)
-    except HystnarxError:
-        return np.inf
-    if not (f.time_constant > 1.0 and math.isfinite(f.time_constant)):
+    sharpen at this sample rate, and the limit would not bind within a sample.
+
+    ``f``: :func:`_plant_fopdt` of the plant's TF."""
+    if f is None or not (f.time_constant > 1.0 and math.isfinite(f.time_constant)):
         return np.inf
     return float(max_step) / float(f.time_constant)
 
 
-def _reference_rate_limit(plant_tf, lo: float, hi: float) -> float:
+def _reference_rate_limit(f, lo: float, hi: float) -> float:
     """Largest reference change per sample given to a compensated loop (output unit).
 
     The inverse cancels the plant's lag: a reference step asks for an input far outside the
     actuator range, the inverse saturates and the plant's hysteresis state is driven past the
     level (overshoot that no PI tuning removes). The prefilter limits the reference's rate to
     ``SLEW_FRACTION`` of the fastest slew the plant can make, ``K (u_max − u_min) / τ`` per
-    sample from its FOPDT approximation (gain ``K``, time constant ``τ`` in samples).
+    sample from its FOPDT approximation ``f`` (:func:`_plant_fopdt`; gain ``K``, time
+    constant ``τ`` in samples).
     """
-    try:
-        f = fopdt_approximation(plant_tf)
-    except HystnarxError:
-        return np.inf
-    if not (f.time_constant > 0 and math.isfinite(f.gain)):
+    if f is None or not (f.time_constant > 0 and math.isfinite(f.gain)):
         return np.inf
     return SLEW_FRACTION * abs(f.gain) * (hi - lo) / f.time_constant
 
@@ -1077,7 +1081,8 @@ def _tuned(*, plant, make, plant_tf, fs, lo, hi, y_range, goal, seed, phase_marg
     """Stages 3–4 for one loop: the TF the PID sees, and the PID tuned on it."""
     notes = []
     compensated = make is not None
-    max_step = _reference_rate_limit(plant_tf.tf, lo, hi) if compensated else np.inf
+    fopdt = _plant_fopdt(plant_tf.tf) if compensated else None
+    max_step = _reference_rate_limit(fopdt, lo, hi) if compensated else np.inf
     loop = _Loop(plant, structure, (lambda: make(lo, hi)) if compensated else None, lo, hi,
                  y_range, fs, max_step, correction)
     y_lo, y_hi = y_range
@@ -1109,7 +1114,7 @@ def _tuned(*, plant, make, plant_tf, fs, lo, hi, y_range, goal, seed, phase_marg
         lead = loop.compensator().lead if compensated else 0
         tf_res = plant_tf
     notes.extend(tf_res.notes_)
-    accel0 = _reference_accel_limit(plant_tf.tf, max_step) if compensated else np.inf
+    accel0 = _reference_accel_limit(fopdt, max_step) if compensated else np.inf
     tuning, tau_cl = _tune(loop, tf_res.tf, goal, phase_margin, tau_c, max_overshoot, band,
                            accel0)
     return _Tuned(loop, tf_res, int(lead), tuning, tau_cl, tuple(notes))
