@@ -104,8 +104,8 @@ def test_compiled_matches_step_bit_for_bit_and_runs_in_njit():
 
 
 def test_invalid_arguments():
-    with pytest.raises(InputError, match="kp"):
-        PID(-1.0, 0.0, 0.0, dt=0.1)
+    with pytest.raises(InputError, match="kd"):
+        PID(-1.0, 0.0, 0.5, dt=0.1)
     with pytest.raises(InputError, match="ki"):
         PID(1.0, -0.1, 0.0, dt=0.1)
     with pytest.raises(InputError, match="dt"):
@@ -128,8 +128,8 @@ def test_filter_from_n_and_gains_round_trip():
     assert (gs.ki, gs.kd, gs.tf) == pytest.approx((0.35 * 800, 7.69 / 800, 1.0 / 800))
     p = PID.from_gains(gs, dt=1 / 800)
     assert p.kd == gs.kd
-    with pytest.raises(InputError, match="kp"):
-        PIDGains(-1.0, 0.0)
+    with pytest.raises(InputError, match="ki"):
+        PIDGains(-1.0, 0.5)
 
 
 def test_controller_tf():

@@ -99,8 +99,6 @@ def test_tuner_rejects_bad_plants():
         tune_pid(P3, controller="PIDD")
     with pytest.raises(InputError, match="phase_margin"):
         tune_pid(P3, phase_margin=-5.0)
-    with pytest.raises(InputError, match="negative gain"):
-        tune_pid(TransferFunction([-1.0], [1.0, 1.0]))
 
 
 def test_margins_of_known_loop():

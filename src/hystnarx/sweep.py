@@ -400,8 +400,8 @@ def _nominal_values(spec: LoopSpec, names: Sequence[str]) -> dict[str, float]:
 def _pid(gains: PIDGains, fs: float, limits: tuple[float, float]) -> PID:
     dt = 1.0 if gains.time_unit == "samples" else 1.0 / fs
     tf = gains.tf
-    if gains.kd > 0 and tf <= 0:  # a pure derivative: filter it at a tenth of kd/kp
-        tf = gains.kd / max(gains.kp, 1e-12) / 10.0
+    if gains.kd != 0 and tf <= 0:  # a pure derivative: filter it at a tenth of kd/kp
+        tf = abs(gains.kd) / max(abs(gains.kp), 1e-12) / 10.0
     return PID(gains.kp, gains.ki, gains.kd, dt=dt, tf=tf if tf > 0 else None,
                u_min=limits[0], u_max=limits[1])
 

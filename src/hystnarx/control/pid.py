@@ -104,10 +104,16 @@ class PIDGains:
     time_unit: str = "s"
 
     def __post_init__(self) -> None:
-        for name in ("kp", "ki", "kd", "tf"):
-            object.__setattr__(self, name,
-                               check_scalar(getattr(self, name), name, nonnegative=True))
+        for name in ("kp", "ki", "kd"):
+            object.__setattr__(self, name, check_scalar(getattr(self, name), name))
+        check_gain_signs(self.kp, self.ki, self.kd)
+        object.__setattr__(self, "tf", check_scalar(self.tf, "tf", nonnegative=True))
         check_choice(self.time_unit, "time_unit", ("s", "samples"))
+
+    @property
+    def reverse_acting(self) -> bool:
+        """True for gains ≤ 0 (a plant whose output falls as its input rises)."""
+        return min(self.kp, self.ki, self.kd) < 0.0
 
     def to_seconds(self, fs: float) -> PIDGains:
         """Gains tuned in sample time expressed in seconds (``ki·fs``, ``kd/fs``, ``tf/fs``)."""
@@ -249,13 +255,27 @@ def pid_step(params, state, r, y):  # pragma: no cover - compiled
     return u
 
 
+def check_gain_signs(kp: float, ki: float, kd: float) -> None:
+    """Raise :class:`InputError` unless the gains share a sign: all ≥ 0 (direct acting)
+    or all ≤ 0 (reverse acting, for a plant with a negative gain)."""
+    gains = {"kp": kp, "ki": ki, "kd": kd}
+    signs = [(name, math.copysign(1.0, g)) for name, g in gains.items() if g != 0.0]
+    for name, sign in signs[1:]:
+        if sign != signs[0][1]:
+            raise InputError(name, f"the gains must share a sign, all ≥ 0 (direct acting) or "
+                                   f"all ≤ 0 (reverse acting), got kp={kp:g}, ki={ki:g}, "
+                                   f"kd={kd:g}")
+
+
 def default_tracking_gain(kp: float, ki: float, kd: float, dt: float) -> float:
     """Back-calculation tracking gain ``k_t = min(1/T_t, 1/dt)`` (1/time).
 
     Åström & Hägglund (2006, §3.5): ``T_t = √(T_i T_d)`` for a PID, ``T_t = T_i`` for a PI
     (``T_i = kp/ki``, ``T_d = kd/kp``), bounded so that ``k_t·dt ≤ 1`` (module docstring);
     ``1/dt`` (reset to the limit in one sample) without integral or proportional action.
+    Reverse-acting gains (all ≤ 0) give the gain of their magnitudes.
     """
+    kp, ki, kd = abs(kp), abs(ki), abs(kd)
     if ki > 0 and kp > 0:
         ti = kp / ki
         td = kd / kp
@@ -277,8 +297,10 @@ class PID:
     Parameters
     ----------
     kp, ki, kd : float
-        Parallel gains, all ≥ 0: ``u = kp·e + ki·∫e dt + kd·de/dt`` (``ki`` in 1/time,
-        ``kd`` in time, time in the unit of ``dt``).
+        Parallel gains: ``u = kp·e + ki·∫e dt + kd·de/dt`` (``ki`` in 1/time, ``kd`` in
+        time, time in the unit of ``dt``). All ≥ 0 (direct acting), or all ≤ 0 (reverse
+        acting, for a plant whose output falls as its input rises: the output is the
+        negative of the direct-acting PID's with the limits mirrored).
     dt : float
         Sample period (> 0), in seconds, or 1 for gains tuned in sample time.
     tf : float, optional
@@ -330,9 +352,10 @@ class PID:
         form: Literal["parallel"] = "parallel",
         error_dead_band: float = 0.0,
     ) -> None:
-        self.kp = check_scalar(kp, "kp", nonnegative=True)
-        self.ki = check_scalar(ki, "ki", nonnegative=True)
-        self.kd = check_scalar(kd, "kd", nonnegative=True)
+        self.kp = check_scalar(kp, "kp")
+        self.ki = check_scalar(ki, "ki")
+        self.kd = check_scalar(kd, "kd")
+        check_gain_signs(self.kp, self.ki, self.kd)
         self.dt = check_scalar(dt, "dt", positive=True)
         check_choice(form, "form", ("parallel",))
         self.form = form
@@ -341,8 +364,8 @@ class PID:
         if n is not None:
             n = check_scalar(n, "n", positive=True)
             if self.kp == 0.0:
-                raise InputError("n", "needs kp > 0 (T_f = kd / (kp N))")
-            tf = self.kd / (self.kp * n)
+                raise InputError("n", "needs kp ≠ 0 (T_f = kd / (kp N))")
+            tf = abs(self.kd / (self.kp * n))
         self.tf = 0.0 if tf is None else check_scalar(tf, "tf", nonnegative=True)
         if isinstance(u_min, bool) or isinstance(u_max, bool):
             raise InputError("u_min", "must be a number")

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -470,8 +470,15 @@ def tune_pid(
     k_lead = p.num[np.flatnonzero(p.num)[0]]
     k_sign = p.dc_gain if p.den[-1] != 0 else k_lead
     if k_sign < 0 or (k_sign == 0 and k_lead < 0):
-        raise InputError("plant", "has a negative gain; negate the plant (and the controller "
-                                  "output) to tune on a positive-gain plant")
+        # reverse acting: the design of −G with every gain negated has the same loop C·G
+        flipped = TransferFunction(-p.num, p.den, delay=p.delay, time_unit=p.time_unit,
+                                   fs=p.fs)
+        gains, info = tune_pid(flipped, controller=controller, phase_margin=phase_margin,
+                               crossover=crossover, design_focus=design_focus,
+                               n_filter=n_filter, w_max=w_max)
+        note = "negative plant gain: reverse-acting gains (all ≤ 0)"
+        return (replace(gains, kp=-gains.kp, ki=-gains.ki, kd=-gains.kd),
+                replace(info, note=f"{info.note}; {note}" if info.note else note))
     alpha = _FOCUS[design_focus]
     d = _Designer(p, controller, pm, alpha, n_filter)
     lo, hi = _freq_range([p])
@@ -830,7 +837,7 @@ def simc(model: Any, *, tau_c: float | None = None, controller: Literal["PI", "P
             raise InputError("tau_c", "is required when the delay is zero")
         tau_c = f.delay
     tau_c = check_scalar(tau_c, "tau_c", positive=True)
-    kc = f.time_constant / (abs(f.gain) * (tau_c + f.delay))
+    kc = f.time_constant / (f.gain * (tau_c + f.delay))  # K < 0: reverse acting
     ti = min(f.time_constant, 4.0 * (tau_c + f.delay))
     if controller == "PI":
         return PIDGains(kc, kc / ti, 0.0, 0.0, f.time_unit)
@@ -851,7 +858,7 @@ def amigo(model: Any, *, controller: Literal["PI", "PID"] = "PI") -> PIDGains:
     """
     f = _fopdt_args(model)
     controller = check_choice(controller, "controller", ("PI", "PID"))
-    K, tau, L = abs(f.gain), f.time_constant, f.delay
+    K, tau, L = f.gain, f.time_constant, f.delay  # K < 0: reverse-acting gains
     if L <= 0:
         raise InputError("model", "AMIGO needs a positive dead time")
     if controller == "PI":
@@ -873,6 +880,10 @@ def ultimate_gain(plant: TransferFunction) -> tuple[float, float]:
         If the phase never reaches −180° (no finite ultimate gain).
     """
     p = _as_tf(plant, "plant")
+    if p.is_stable and p.dc_gain < 0:  # reverse acting: K_u < 0
+        ku, pu = ultimate_gain(TransferFunction(-p.num, p.den, delay=p.delay,
+                                                time_unit=p.time_unit, fs=p.fs))
+        return -ku, pu
     m = margins(p)
     if not math.isfinite(m.gain_margin):
         n_rhp = int(np.sum(p.poles.real > 0))
@@ -920,7 +931,7 @@ def ziegler_nichols(model: Any, *, controller: Literal["P", "PI", "PID"] = "PID"
         f = _fopdt_args(model)
         if f.delay <= 0:
             raise InputError("model", "the step (reaction-curve) rule needs a positive delay")
-        a = f.time_constant / (abs(f.gain) * f.delay)
+        a = f.time_constant / (f.gain * f.delay)  # K < 0: reverse-acting gains
         L = f.delay
         unit = f.time_unit
         kp, ti, td = {"P": (a, math.inf, 0.0), "PI": (0.9 * a, L / 0.3, 0.0),

@@ -216,8 +216,11 @@ def _with_preroll(x: np.ndarray, start: float, fs: float) -> tuple[np.ndarray, i
     return np.concatenate([pre, x]), 2 * n
 
 
-def _identify_loop_tf(u: np.ndarray, y: np.ndarray, fs: float, delay: float | None):
-    """Best of a first- and a second-order fit (time unit samples), by nRMSE."""
+def _identify_loop_tf(u: np.ndarray, y: np.ndarray, fs: float, delay: float | None, *,
+                      negative_gain: bool = False):
+    """Best of a first- and a second-order fit (time unit samples), by nRMSE; stable, with
+    a positive DC gain (either sign with ``negative_gain``: the plant itself, whose output
+    may fall as its input rises; the compensated system must follow its reference)."""
     best = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ControlWarning)
@@ -227,13 +230,16 @@ def _identify_loop_tf(u: np.ndarray, y: np.ndarray, fs: float, delay: float | No
                                   delay=delay, max_nfev=200)
             except HystnarxError:
                 continue
-            if not res.tf.is_stable or not res.tf.dc_gain > 0:
+            gain = res.tf.dc_gain
+            if not res.tf.is_stable or not (abs(gain) > 0 if negative_gain else gain > 0):
                 continue
             # the second order must earn its parameters
             if best is None or res.nrmse_ < 0.8 * best.nrmse_:
                 best = res
     if best is None:
-        raise HystnarxError("no stable transfer function with a positive gain fits the data")
+        raise HystnarxError("no stable transfer function with a "
+                            + ("nonzero" if negative_gain else "positive")
+                            + " gain fits the data")
     return best
 
 
@@ -958,11 +964,30 @@ def design_loop(
                             sign_mode=sign_mode, **kw)
     if compensate and compare_uncompensated:
         base = design_variant(dataclasses.replace(inputs, notes=()), compensator=None, **kw)
-        design = dataclasses.replace(design, baseline=base)
+        design = dataclasses.replace(
+            design, baseline=base,
+            warnings=design.warnings + _pid_alone_note(design, base, max_overshoot_pct))
     if isinstance(plant_or_data, str):
         # what a robustness sweep of the design varies (hystnarx.sweep.LoopSpec.from_design)
         design = dataclasses.replace(design, plant_name=plant_or_data)
     return design
+
+
+def _pid_alone_note(design: LoopDesign, base: LoopDesign, max_overshoot: float
+                    ) -> tuple[str, ...]:
+    """A warning when the PID alone meets the goal and tracks the verification sine better
+    than the compensated loop: the inverse then costs tracking and buys nothing the design
+    measures (a slow prefilter that met the overshoot goal, an inverse whose errors the
+    PID must undo)."""
+    c, b = design.verification, base.verification
+    if not (b.stable and b.overshoot_pct <= max_overshoot and b.sine_rmse < c.sine_rmse):
+        return ()
+    other = "series" if design.structure == "feedforward" else "feedforward"
+    return (f"the PID alone tracks the verification sine better than this loop "
+            f"({b.sine_rmse:.3g} against {c.sine_rmse:.3g} with the inverse; overshoot "
+            f"{b.overshoot_pct:.1f} % against {c.overshoot_pct:.1f} %): the inverse does not "
+            f"pay on this plant in the {design.structure} structure; try "
+            f"structure='{other}', or compensate=False",)
 
 
 def _plant_tf(plant, lo, hi, fs, seed):
@@ -970,7 +995,7 @@ def _plant_tf(plant, lo, hi, fs, seed):
     ex = excitation_for_tf(fs=fs, loop_delay=1, rms=0.12 * (hi - lo), mean=0.5 * (lo + hi))
     u0 = 0.0 if lo <= 0.0 <= hi else lo
     u, pre = _with_preroll(np.clip(ex.signal(seed * 1000 + 4), lo, hi), u0, fs)
-    return _identify_loop_tf(u[pre:], plant.simulate(u)[pre:], fs, None)
+    return _identify_loop_tf(u[pre:], plant.simulate(u)[pre:], fs, None, negative_gain=True)
 
 
 #: The reference prefilter's rate as a fraction of the plant's largest slew rate.

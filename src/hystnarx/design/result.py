@@ -250,6 +250,8 @@ class LoopDesign:
         }
         if self.baseline is not None:
             out["tracking_rmse_uncompensated"] = _num(self.baseline.verification.sine_rmse)
+            out["compensation_pays"] = bool(
+                v.sine_rmse <= self.baseline.verification.sine_rmse)
             out["uncompensated"] = {k: val for k, val in self.baseline.summary().items()
                                     if k not in ("tracking_rmse_compensated",)}
         return out
