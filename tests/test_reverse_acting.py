@@ -6,6 +6,7 @@ fits the data", and once that was lifted the SIMC rule, which took ``|K|``, tune
 direct-acting PI on it: positive feedback, 157 % overshoot and a limit cycle.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -126,3 +127,13 @@ def test_design_says_when_the_pid_alone_tracks_better(negative_plant_inputs):
     assert _pid_alone_note(ff, pid_alone, 5.0) == ()
     # a PID alone beyond the overshoot goal buys its tracking with overshoot: no note
     assert _pid_alone_note(series, pid_alone, pid_alone.verification.overshoot_pct / 2) == ()
+
+
+def test_summary_goal_met_uses_the_design_overshoot_bound(negative_plant_inputs):
+    """``summary()["goal_met"]`` compared against 5 % whatever ``max_overshoot_pct`` was."""
+    d = design_variant(negative_plant_inputs, compensator=None, max_overshoot_pct=7.5)
+    assert d.max_overshoot_pct == 7.5 and d.to_dict()["max_overshoot_pct"] == 7.5
+    ov = d.verification.overshoot_pct
+    assert ov > 0 and d.verification.stable and d.summary()["goal_met"]
+    assert not dataclasses.replace(d, max_overshoot_pct=ov / 2).summary()["goal_met"]
+    assert dataclasses.replace(d, max_overshoot_pct=ov * 1.01).summary()["goal_met"]

@@ -1189,7 +1189,7 @@ def _design(*, plant, make, model, source, plant_tf, fs, lo, hi, y_range, goal, 
         output_range=(float(y_lo), float(y_hi)), model=model, model_source=source,
         lead=int(lead), tf=tf_res.tf, tf_nrmse=float(tf_res.nrmse_), tuning=tuning,
         verification=ver, warnings=tuple(notes), seed=seed, sign_mode=sign_mode,
-        correction=loop.correction, runner=loop)
+        correction=loop.correction, max_overshoot_pct=float(max_overshoot), runner=loop)
 
 
 class DesignedLoop(NamedTuple):

@@ -161,6 +161,8 @@ class LoopDesign:
         Feed-forward structure: where the PID's correction enters, ``"input"`` (the plant
         input) or ``"reference"`` (the inverse's reference;
         :func:`~hystnarx.closedloop.closed_loop`'s ``correction``). ``"input"`` otherwise.
+    max_overshoot_pct : float
+        The overshoot bound of the goal (%), what ``summary()["goal_met"]`` checks.
     runner : object
         What :meth:`track` runs the loop with (not saved).
     timings : dict of str to float
@@ -189,6 +191,7 @@ class LoopDesign:
     timings: dict[str, float] = field(default_factory=dict, compare=False)
     sign_mode: str = "consistent"
     correction: str = "input"
+    max_overshoot_pct: float = 5.0
     runner: Any = field(default=None, repr=False, compare=False)
 
     @property
@@ -246,7 +249,7 @@ class LoopDesign:
             "tracking_rmse_compensated": _num(v.sine_rmse) if self.compensated else None,
             "tracking_rmse_uncompensated": None if self.compensated else _num(v.sine_rmse),
             "stable": bool(v.stable),
-            "goal_met": bool(v.stable and v.overshoot_pct <= 5.0),
+            "goal_met": bool(v.stable and v.overshoot_pct <= self.max_overshoot_pct),
         }
         if self.baseline is not None:
             out["tracking_rmse_uncompensated"] = _num(self.baseline.verification.sine_rmse)
@@ -267,6 +270,7 @@ class LoopDesign:
             "model": None if self.model is None else self.model.to_dict(),
             "model_source": self.model_source, "lead": self.lead,
             "sign_mode": self.sign_mode, "correction": self.correction,
+            "max_overshoot_pct": self.max_overshoot_pct,
             "plant_name": self.plant_name,
             "tf": self.tf.to_dict(), "tf_nrmse": _num(self.tf_nrmse),
             "tuning": {"goal": t.goal, "rule": t.rule, "gains": t.gains.to_dict(),
