@@ -120,13 +120,15 @@ def test_design_says_when_the_pid_alone_tracks_better(negative_plant_inputs):
     series = design_variant(inputs, structure="series")
     ff = design_variant(inputs, structure="feedforward")
     assert series.verification.sine_rmse > pid_alone.verification.sine_rmse
-    (note,) = _pid_alone_note(series, pid_alone, 5.0)
+    (note,) = _pid_alone_note(series, pid_alone)
     assert "PID alone tracks the verification sine better" in note
     assert "structure='feedforward'" in note
     assert ff.verification.sine_rmse < pid_alone.verification.sine_rmse
-    assert _pid_alone_note(ff, pid_alone, 5.0) == ()
+    assert _pid_alone_note(ff, pid_alone) == ()
     # a PID alone beyond the overshoot goal buys its tracking with overshoot: no note
-    assert _pid_alone_note(series, pid_alone, pid_alone.verification.overshoot_pct / 2) == ()
+    beyond = dataclasses.replace(pid_alone,
+                                 max_overshoot_pct=pid_alone.verification.overshoot_pct / 2)
+    assert _pid_alone_note(series, beyond) == ()
 
 
 def test_summary_goal_met_uses_the_design_overshoot_bound(negative_plant_inputs):
