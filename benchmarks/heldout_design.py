@@ -20,7 +20,8 @@ each chosen to break an assumption the built-in plants share:
 
 For each plant and structure: ``design_loop(plant, structure=S, seed=0)`` (the PID alone is
 its ``baseline``), the verification's overshoot and 2 Hz sine RMSE with and without the
-inverse, and the design's warnings. Nothing here was tuned on these plants: they were
+inverse, the reference prefilter the tuning kept (rate per sample, acceleration per
+sample², "–": none) and the design's warnings. Nothing here was tuned on these plants: they were
 written after the design's defaults were set.
 
 Run:  python benchmarks/heldout_design.py [--json] [--plants NAME ...]   (~2 min)
@@ -129,15 +130,14 @@ def run(name: str, structure: str) -> dict:
             "pid_overshoot_pct": s["uncompensated"]["overshoot_pct"],
             "pid_sine_rmse": s["tracking_rmse_uncompensated"], "goal_met": s["goal_met"],
             "compensation_pays": s["compensation_pays"],
+            "reference_rate": _finite(d.tuning.reference_rate),
+            "reference_accel": _finite(d.tuning.reference_accel),
             "reverse_acting_pid": bool(d.baseline.tuning.gains.reverse_acting),
             "warnings": list(d.warnings)}
 
 
-def _pays(r: dict) -> str:
-    if r["compensation_pays"]:
-        return "yes"
-    warned = any("PID alone tracks" in w for w in r["warnings"])
-    return "NO (warned)" if warned else "NO (the PID alone overshoots more)"
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
 
 
 def _f(x) -> str:
@@ -159,16 +159,17 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps({"rows": rows}, indent=1))
         return 0
     print("| plant | structure | overshoot % (PID alone) | sine RMSE (PID alone) | goal | "
-          "inverse pays | design s |")
-    print("|---|---|---|---|---|---|---|")
+          "inverse pays | prefilter rate / accel | design s |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         if "error" in r:
-            print(f"| {r['plant']} | {r['structure']} | {r['error']} | | | | |")
+            print(f"| {r['plant']} | {r['structure']} | {r['error']} | | | | | |")
             continue
         print(f"| {r['plant']} | {r['structure']} | {_f(r['overshoot_pct'])} "
               f"({_f(r['pid_overshoot_pct'])}) | {_f(r['sine_rmse'])} ({_f(r['pid_sine_rmse'])})"
               f" | {'met' if r['goal_met'] else 'MISSED'} | "
-              f"{_pays(r)} | {r['wall_s']:.0f} |")
+              f"{'yes' if r['compensation_pays'] else 'NO (warned)'} | "
+              f"{_f(r['reference_rate'])} / {_f(r['reference_accel'])} | {r['wall_s']:.0f} |")
     return 0
 
 

@@ -20,4 +20,7 @@ def test_heldout_design_on_the_negative_gain_plant():
     for r in rows:
         assert "error" not in r, r
         assert r["reverse_acting_pid"] and r["goal_met"]
-        assert r["compensation_pays"] == (r["sine_rmse"] <= r["pid_sine_rmse"])
+        warned = any("PID alone tracks" in w for w in r["warnings"])
+        assert r["compensation_pays"] == (not warned)
+        if warned:
+            assert r["sine_rmse"] > r["pid_sine_rmse"]

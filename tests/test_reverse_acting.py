@@ -113,22 +113,26 @@ def test_design_of_a_negative_gain_plant_tunes_a_stable_reverse_acting_pid(
 
 def test_design_says_when_the_pid_alone_tracks_better(negative_plant_inputs):
     """On this plant the series loop tracks the verification sine worse than the PID alone
-    (0.78 against 0.45 µm at seed 0) and the feed-forward loop far better (0.014): the
-    design must say so for the first, and not for the second."""
+    and the feed-forward loop far better: the design must say so for the first, and not
+    for the second. The figures print with ``-s``."""
     inputs = negative_plant_inputs
     pid_alone = design_variant(inputs, compensator=None)
-    series = design_variant(inputs, structure="series")
-    ff = design_variant(inputs, structure="feedforward")
+    series = dataclasses.replace(design_variant(inputs, structure="series"), baseline=pid_alone)
+    ff = dataclasses.replace(design_variant(inputs, structure="feedforward"), baseline=pid_alone)
+    print("sine RMSE (µm): PID alone", pid_alone.verification.sine_rmse, "series",
+          series.verification.sine_rmse, "feed-forward", ff.verification.sine_rmse)
     assert series.verification.sine_rmse > pid_alone.verification.sine_rmse
-    (note,) = _pid_alone_note(series, pid_alone)
+    assert series.pid_alone_better and not series.summary()["compensation_pays"]
+    (note,) = _pid_alone_note(series)
     assert "PID alone tracks the verification sine better" in note
     assert "structure='feedforward'" in note
     assert ff.verification.sine_rmse < pid_alone.verification.sine_rmse
-    assert _pid_alone_note(ff, pid_alone) == ()
+    assert _pid_alone_note(ff) == () and ff.summary()["compensation_pays"]
     # a PID alone beyond the overshoot goal buys its tracking with overshoot: no note
     beyond = dataclasses.replace(pid_alone,
                                  max_overshoot_pct=pid_alone.verification.overshoot_pct / 2)
-    assert _pid_alone_note(series, beyond) == ()
+    assert _pid_alone_note(dataclasses.replace(series, baseline=beyond)) == ()
+    assert not dataclasses.replace(series, baseline=None).pid_alone_better
 
 
 def test_summary_goal_met_uses_the_design_overshoot_bound(negative_plant_inputs):

@@ -471,9 +471,7 @@ def tune_pid(
     k_sign = p.dc_gain if p.den[-1] != 0 else k_lead
     if k_sign < 0 or (k_sign == 0 and k_lead < 0):
         # reverse acting: the design of −G with every gain negated has the same loop C·G
-        flipped = TransferFunction(-p.num, p.den, delay=p.delay, time_unit=p.time_unit,
-                                   fs=p.fs)
-        gains, info = tune_pid(flipped, controller=controller, phase_margin=phase_margin,
+        gains, info = tune_pid(p * -1.0, controller=controller, phase_margin=phase_margin,
                                crossover=crossover, design_focus=design_focus,
                                n_filter=n_filter, w_max=w_max)
         note = "negative plant gain: reverse-acting gains (all ≤ 0)"
@@ -881,8 +879,7 @@ def ultimate_gain(plant: TransferFunction) -> tuple[float, float]:
     """
     p = _as_tf(plant, "plant")
     if p.is_stable and p.dc_gain < 0:  # reverse acting: K_u < 0
-        ku, pu = ultimate_gain(TransferFunction(-p.num, p.den, delay=p.delay,
-                                                time_unit=p.time_unit, fs=p.fs))
+        ku, pu = ultimate_gain(p * -1.0)
         return -ku, pu
     m = margins(p)
     if not math.isfinite(m.gain_margin):

@@ -964,24 +964,21 @@ def design_loop(
                             sign_mode=sign_mode, **kw)
     if compensate and compare_uncompensated:
         base = design_variant(dataclasses.replace(inputs, notes=()), compensator=None, **kw)
-        design = dataclasses.replace(
-            design, baseline=base,
-            warnings=design.warnings + _pid_alone_note(design, base))
+        design = dataclasses.replace(design, baseline=base)
+        design = dataclasses.replace(design, warnings=design.warnings + _pid_alone_note(design))
     if isinstance(plant_or_data, str):
         # what a robustness sweep of the design varies (hystnarx.sweep.LoopSpec.from_design)
         design = dataclasses.replace(design, plant_name=plant_or_data)
     return design
 
 
-def _pid_alone_note(design: LoopDesign, base: LoopDesign) -> tuple[str, ...]:
-    """A warning when the PID alone (``base``) meets its goal's overshoot bound and tracks
-    the verification sine better than the compensated loop: the inverse then costs
-    tracking and buys nothing the design measures (a slow prefilter that met the overshoot
-    goal, an inverse whose errors the PID must undo)."""
-    c, b = design.verification, base.verification
-    if not (b.stable and b.overshoot_pct <= base.max_overshoot_pct
-            and b.sine_rmse < c.sine_rmse):
+def _pid_alone_note(design: LoopDesign) -> tuple[str, ...]:
+    """A warning when the PID alone does better (:attr:`LoopDesign.pid_alone_better`): the
+    inverse then costs tracking and buys nothing the design measures (a slow prefilter that
+    met the overshoot goal, an inverse whose errors the PID must undo)."""
+    if not design.pid_alone_better:
         return ()
+    c, b = design.verification, design.baseline.verification
     other = "series" if design.structure == "feedforward" else "feedforward"
     return (f"the PID alone tracks the verification sine better than this loop "
             f"({b.sine_rmse:.3g} against {c.sine_rmse:.3g} with the inverse; overshoot "

@@ -199,6 +199,16 @@ class LoopDesign:
         return self.tuning.gains
 
     @property
+    def pid_alone_better(self) -> bool:
+        """True when the PID alone (``baseline``) is stable within its overshoot bound and
+        tracks the verification sine better than this loop (``False`` without a baseline)."""
+        if self.baseline is None:
+            return False
+        c, b = self.verification, self.baseline.verification
+        return bool(b.stable and b.overshoot_pct <= self.baseline.max_overshoot_pct
+                    and b.sine_rmse < c.sine_rmse)
+
+    @property
     def dead_band(self) -> float | str:
         """The inverse's direction memory in the designed loop (0.0 without an inverse)."""
         return INVERSE_DEAD_BAND if self.compensated and self.model is not None else 0.0
@@ -253,8 +263,7 @@ class LoopDesign:
         }
         if self.baseline is not None:
             out["tracking_rmse_uncompensated"] = _num(self.baseline.verification.sine_rmse)
-            out["compensation_pays"] = bool(
-                v.sine_rmse <= self.baseline.verification.sine_rmse)
+            out["compensation_pays"] = not self.pid_alone_better
             out["uncompensated"] = {k: val for k, val in self.baseline.summary().items()
                                     if k not in ("tracking_rmse_compensated",)}
         return out
