@@ -9,12 +9,19 @@
 2. **The Bouc–Wen benchmark** (Noël & Schoukens 2016; data loaded as benchmarks/boucwen.py
    does): the estimation record's four periods are four records; the last 25 % of each is
    held out for validation (free run from the period's start, the first 75 % as warm-up).
-   Candidates: a small generic grid plus explicit physics-motivated term sets (the
-   discretised Bouc–Wen law, benchmarks/boucwen_notes.md §2), each by least squares,
-   refined (``refine_free_run``) and pruned to ≤ 60 terms (``prune_free_run``) — all compete
-   on the validation part. The test sets (multisine, sweep) are scored once, at the end, on
-   the selected model only, with the convention of benchmarks/boucwen.py (free run from the
-   first ``max_lag`` measured samples, the whole record scored, RMS in m).
+   Candidates: a small generic grid, explicit physics-motivated term sets (the
+   discretised Bouc–Wen law, benchmarks/boucwen_notes.md §2) and an ARX model with a bank
+   of Bouc–Wen operators of the output (``bouc_wen_operator_set``, shapes scaled by the
+   training output's standard deviation), each by least squares, refined
+   (``refine_free_run``) and pruned to ≤ 60 terms (``prune_free_run``) — all compete on the
+   validation part. The test sets are scored once, at the end, on the selected model only
+   (RMS in m over the whole record): the sweep in free run from its first ``max_lag``
+   measured samples (the record starts at rest); the multisine, one steady-state period of
+   a periodic input, in steady state — free run from rest over three periods of the test
+   input, the last one scored (the convention of the PNLSS reference result). The multisine
+   is also scored as benchmarks/boucwen.py does (free run from its first ``max_lag``
+   measured samples), which gives a model with operator states a start-up transient:
+   its operators start at 0 whatever the output's history.
 
 Both searches run on 1 process (in the calling process) and on 2 local processes
 (``hystnarx.execution.run_tasks``); the tables are checked identical and the wall-time ratio
@@ -48,7 +55,7 @@ from hystnarx.terms import parse_term
 from hystnarx.datasets import load_boucwen
 from hystnarx.errors import DataFileError
 from hystnarx.experiments import ReproduceConfig, acquire
-from hystnarx.narx.search import SIGN_SETS, structure_search
+from hystnarx.narx.search import SIGN_SETS, bouc_wen_operator_set, structure_search
 
 TARGET_RMSE = 1.2e-5  # m, both test sets (PNLSS 3-5-7: 1.21e-5 on the multisine)
 MAX_TERMS = 60
@@ -88,10 +95,12 @@ def extended_candidates(
     return sorted(terms)
 
 
-def boucwen_term_sets(quick: bool) -> dict[str, list]:
+def boucwen_term_sets(quick: bool, y_scale: float) -> dict[str, list]:
+    operators = {"Bouc–Wen operators": bouc_wen_operator_set(y_scale, delay=1)}
     if quick:
-        return {"physics L3": hysteresis_candidates(3, 3)}
+        return {"physics L3": hysteresis_candidates(3, 3), **operators}
     return {
+        **operators,
         "physics L4": hysteresis_candidates(4, 4),
         "physics L5": hysteresis_candidates(5, 5),
         "physics L4 +3rd": extended_candidates(4, 4, third=True),
@@ -163,10 +172,26 @@ def run_circuit(quick: bool, workers: list[int]) -> dict:
 
 
 def boucwen_score(model, u, y) -> float:
+    """Free run from the first ``max_lag`` measured samples, the whole record scored."""
     yhat = model.free_run(u, y[: model.start], on_divergence="flag")
     if model.last_divergence_ is not None:
         return float("inf")
     return float(np.sqrt(np.mean((yhat - y) ** 2)))
+
+
+def boucwen_score_steady(model, u, y, warmup_periods: int = 2) -> float:
+    """A periodic record in steady state: free run from rest over ``warmup_periods`` + 1
+    periods of ``u``, the last period scored."""
+    yhat = model.free_run(np.tile(u, warmup_periods + 1), on_divergence="flag")
+    if model.last_divergence_ is not None:
+        return float("inf")
+    return float(np.sqrt(np.mean((yhat[warmup_periods * len(u):] - y) ** 2)))
+
+
+def training_scale(ys) -> float:
+    """Standard deviation of the output over the training parts (the first 75 % of each
+    record): the unit of the operators' shape grid, taken from the estimation data only."""
+    return float(np.std(np.concatenate([y[: int(0.75 * len(y))] for y in ys])))
 
 
 def run_boucwen(quick: bool, workers: list[int]) -> dict | None:
@@ -186,7 +211,8 @@ def run_boucwen(quick: bool, workers: list[int]) -> dict | None:
     )
     res, times, same, bitwise = timed_search(
         workers, xs, ys, criteria=("aic",), term_set_criteria=("all",),
-        term_sets=boucwen_term_sets(quick), refine=True, prune=MAX_TERMS, refit=not quick,
+        term_sets=boucwen_term_sets(quick, training_scale(ys)), refine=True, prune=MAX_TERMS,
+        refit=not quick,
         refine_options={"max_nfev": 30 if quick else 100},
         prune_options={"refine_nfev": 10 if quick else 20},
         validation_fraction=0.25, **grid,
@@ -196,7 +222,8 @@ def run_boucwen(quick: bool, workers: list[int]) -> dict | None:
     u_sw, y_sw = np.asarray(data.u_val_sweep), np.asarray(data.y_val_sweep)
     return {  # the test sets, scored once on the selected model
         "result": res, "times": times, "same_table": same, "bitwise": bitwise,
-        "rmse_multisine": boucwen_score(m, u_ms, y_ms),
+        "rmse_multisine": boucwen_score_steady(m, u_ms, y_ms),
+        "rmse_multisine_measured_start": boucwen_score(m, u_ms, y_ms),
         "rmse_sweep": boucwen_score(m, u_sw, y_sw),
         "n_terms": m.n_terms,
         "n_candidates": sum(r["stage"] == "ls" for r in res.rows),
@@ -239,6 +266,7 @@ def main(argv: list[str] | None = None) -> int:
         best = bw["result"].best_
         out.update(
             boucwen_rmse_multisine=bw["rmse_multisine"],
+            boucwen_rmse_multisine_measured_start=bw["rmse_multisine_measured_start"],
             boucwen_rmse_sweep=bw["rmse_sweep"],
             boucwen_n_terms=bw["n_terms"],
             boucwen_target_met=bool(
@@ -272,8 +300,9 @@ def main(argv: list[str] | None = None) -> int:
               f"separate validation record {out['circuit_test_nrmse']:.4g}", file=stream)
     if bw is not None:
         print(f"Bouc–Wen: selected {out['boucwen_best']} ({bw['n_terms']} terms); test sets "
-              f"(scored once): multisine {bw['rmse_multisine']:.3g} m, sweep "
-              f"{bw['rmse_sweep']:.3g} m; target ≤ {TARGET_RMSE:g} m on both with ≤ "
+              f"(scored once): multisine {bw['rmse_multisine']:.3g} m in steady state "
+              f"({bw['rmse_multisine_measured_start']:.3g} m from its first measured samples), "
+              f"sweep {bw['rmse_sweep']:.3g} m; target ≤ {TARGET_RMSE:g} m on both with ≤ "
               f"{MAX_TERMS} terms: {'met' if out['boucwen_target_met'] else 'NOT met'}",
               file=stream)
     if a.json:

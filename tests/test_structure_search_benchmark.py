@@ -33,7 +33,9 @@ def test_quick_run_prints_the_json_keys(capsys):
         assert key in out
     assert out["speedup_2_vs_1"] is None  # one worker count only
     assert math.isfinite(out["boucwen_rmse_multisine"]) and math.isfinite(out["boucwen_rmse_sweep"])
-    # the quick search (2 periods, 48-term physics set) is far better than linear ARX (1.6e-4)
-    assert out["boucwen_rmse_multisine"] < 5e-5
-    assert out["boucwen_n_terms"] <= 60
+    # the quick search (2 periods) selects the Bouc–Wen operator set on the held-out part,
+    # and it meets the target on both test sets, scored once
+    assert out["boucwen_best"].startswith("Bouc–Wen operators")
+    assert out["boucwen_rmse_multisine"] < 1.2e-5 and out["boucwen_rmse_sweep"] < 1.2e-5
+    assert out["boucwen_n_terms"] <= 60 and out["boucwen_target_met"]
     assert out["circuit_validation_nrmse"] < 1.0

@@ -198,6 +198,9 @@ def _compile(model: PolynomialNARX) -> _Compiled:
 def _check_model(model: Any) -> None:
     if not (hasattr(model, "terms") and hasattr(model, "coefficients")):
         raise InputError("model", f"must be a PolynomialNARX, got {type(model).__name__}")
+    if getattr(model, "has_operators", False):
+        # at a held output an operator keeps whatever value its path left: no steady polynomial
+        model.lowered().table.require_no_operators("the steady-state (bounding-structure) analysis")
 
 
 def _check_input(model: PolynomialNARX, input: Any) -> int:

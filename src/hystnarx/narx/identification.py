@@ -393,8 +393,8 @@ class NARXIdentifier:
         if ya.shape[0] <= start + 1:
             raise InputError("y", f"needs more than {start + 1} samples for lags up to {start}")
         check_limit(len(cands), "MAX_CANDIDATES", "terms", "the number of candidate terms")
-        S = signal_matrix(ya, xa)
         table = TermTable.from_terms(cands, m)
+        S = signal_matrix(ya, xa, table.shapes)
         target = ya[start:]
         self.candidates_ = cands
         self.frols_ = None

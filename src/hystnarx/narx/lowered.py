@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ..errors import InputError
 from .terms import Kind, Signal, Term
 
 # ------------------------------------------------------------------------- signal layout
@@ -78,14 +79,23 @@ def n_signal_rows(n_inputs: int) -> int:
 
 @dataclass(frozen=True)
 class SignalLayout:
-    """Which row of the signal matrix holds which signal, for ``n_inputs`` inputs."""
+    """Which row of the signal matrix holds which signal, for ``n_inputs`` inputs.
+
+    Hysteresis-operator signals (``bw(y; g, h)``, one row each, in ``operators`` order)
+    follow the fixed rows; a model without them has exactly :func:`n_signal_rows` rows.
+    """
 
     n_inputs: int
+    operators: tuple[Signal, ...] = ()
 
     @property
     def n_rows(self) -> int:
         """Number of rows."""
-        return n_signal_rows(self.n_inputs)
+        return n_signal_rows(self.n_inputs) + len(self.operators)
+
+    def operator(self, signal: Signal) -> int:
+        """Row of the operator signal ``signal``."""
+        return n_signal_rows(self.n_inputs) + self.operators.index(signal)
 
     output = OUTPUT_ROW
 
@@ -131,6 +141,8 @@ class SignalLayout:
             return self.sign_input(signal.index)
         if k == Kind.SIGN_OUTPUT:
             return self.sign_output
+        if k == Kind.OUTPUT_OPERATOR:
+            return self.operator(signal)
         return self.noise
 
 
@@ -151,6 +163,7 @@ class TermTable:
     f_lag: np.ndarray
     f_pow: np.ndarray
     n_inputs: int
+    operators: tuple[Signal, ...] = ()
 
     @classmethod
     def from_terms(cls, terms: list[Term], n_inputs: int) -> TermTable:
@@ -158,7 +171,8 @@ class TermTable:
 
         Lags may be negative (a term shifted ahead, as in the inverse law).
         """
-        layout = SignalLayout(n_inputs)
+        ops = tuple(sorted({f.signal for t in terms for f in t.factors if f.signal.is_operator}))
+        layout = SignalLayout(n_inputs, ops)
         start = [0]
         sig, lag, pw = [], [], []
         for t in terms:
@@ -168,12 +182,32 @@ class TermTable:
                 pw.append(f.power)
             start.append(len(sig))
         as_int = lambda v: np.asarray(v, dtype=np.int64)  # noqa: E731
-        return cls(as_int(start), as_int(sig), as_int(lag), as_int(pw), n_inputs)
+        return cls(as_int(start), as_int(sig), as_int(lag), as_int(pw), n_inputs, ops)
 
     @property
     def layout(self) -> SignalLayout:
         """The signal layout the rows refer to."""
-        return SignalLayout(self.n_inputs)
+        return SignalLayout(self.n_inputs, self.operators)
+
+    @property
+    def shapes(self) -> np.ndarray:
+        """``(n_operators, 2)`` array of the operators' ``(g, h)``: the kernels' ``shapes``."""
+        return np.array([op.shape for op in self.operators], dtype=np.float64).reshape(-1, 2)
+
+    def require_no_operators(self, what: str) -> None:
+        """Raise :class:`~hystnarx.errors.InputError` when the model has operator signals.
+
+        For the kernels that keep a fixed signal window (plant step, online models, the
+        inverse law), which do not carry operator states.
+        """
+        if self.operators:
+            names = ", ".join(op.name for op in self.operators)
+            raise InputError(
+                "model",
+                f"{what} does not support hysteresis-operator signals ({names}); they are "
+                "supported in identification, one-step, n-step and free-run simulation, "
+                "refinement and the structure search",
+            )
 
     @property
     def n_terms(self) -> int:
@@ -314,21 +348,74 @@ def model_output(S, n_rows, k, coef, table):  # pragma: no cover - compiled
     return acc
 
 
+@njit(cache=True, inline="always")
+def _bw_branch(w, t, a):  # pragma: no cover - compiled
+    """``w`` after travelling ``t`` in ``y`` on a branch ``dw/dy = 1 − a w`` (a constant)."""
+    if abs(a) * abs(t) < 1e-12:
+        return w + t * (1.0 - a * w)
+    return 1.0 / a + (w - 1.0 / a) * np.exp(-a * t)
+
+
+@njit(cache=True)
+def bouc_wen_step(w, dy, g, h):  # pragma: no cover - compiled
+    """One sample of the Bouc–Wen operator ``bw(y; g, h)`` (:mod:`hystnarx.narx.terms`).
+
+    Integrates ``dw/dy = 1 − (g sign(dy) + h sign(w)) w`` exactly from state ``w`` along an
+    output increment ``dy``: on each side of ``w = 0`` the slope law is linear in ``w``, so the
+    branch is an exponential in ``y``; when the branch crosses ``w = 0`` inside the step, the
+    rest of the step continues on the other side's branch.
+    """
+    if dy == 0.0:
+        return w
+    s = 1.0 if dy > 0.0 else -1.0
+    sw = 1.0 if w >= 0.0 else -1.0
+    a = g * s + h * sw
+    wn = _bw_branch(w, dy, a)
+    q = 1.0 - a * w
+    if (wn >= 0.0) == (w >= 0.0) or q <= 0.0:
+        return wn
+    # the y-distance t at which the branch reaches w = 0 (0 for w = 0: the step leaves 0
+    # downwards, on the w < 0 branch)
+    t = -w if abs(a * w) < 1e-12 else np.log(q) / a
+    return _bw_branch(0.0, dy - t, g * s - h * sw)
+
+
+@njit(cache=True, inline="always")
+def update_operators(S, k, y, shapes):  # pragma: no cover - compiled
+    """Write the operator rows of sample ``k`` of ``S`` (2-D) from output ``y`` at ``k``."""
+    n_ops = shapes.shape[0]
+    r0 = S.shape[1] - n_ops
+    dy = y - S[k - 1, OUTPUT_ROW]
+    for r in range(n_ops):
+        S[k, r0 + r] = bouc_wen_step(S[k - 1, r0 + r], dy, shapes[r, 0], shapes[r, 1])
+
+
 # ------------------------------------------------------------------------ signal matrix
 
 
-def signal_matrix(y: np.ndarray, x: np.ndarray, n_rows: int | None = None) -> np.ndarray:
+def signal_matrix(
+    y: np.ndarray, x: np.ndarray, shapes: np.ndarray | None = None
+) -> np.ndarray:
     """Signal matrix, shape (N, rows), from measured output ``y`` (N,) and inputs ``x`` (N, m).
 
     Samples are rows so that every signal of one sample is contiguous in memory (the
-    kernels read all of them at each step).
+    kernels read all of them at each step). ``shapes`` (:attr:`TermTable.shapes`) adds the
+    rows of hysteresis operators of ``y``, each started at ``w = 0`` on the first sample.
     """
     n, m = x.shape
-    S = np.zeros((n, n_rows or n_signal_rows(m)))
-    _fill_signals(
-        S, np.ascontiguousarray(y, dtype=np.float64), np.ascontiguousarray(x, dtype=np.float64)
-    )
+    n_ops = 0 if shapes is None else shapes.shape[0]
+    S = np.zeros((n, n_signal_rows(m) + n_ops))
+    ya = np.ascontiguousarray(y, dtype=np.float64)
+    _fill_signals(S, ya, np.ascontiguousarray(x, dtype=np.float64))
+    if n_ops:
+        _fill_operators(S, ya, np.ascontiguousarray(shapes, dtype=np.float64))
     return S
+
+
+@njit(cache=True)
+def _fill_operators(S, y, shapes):  # pragma: no cover - compiled
+    for k in range(1, y.shape[0]):
+        update_operators(S, k, y[k], shapes)
 
 
 @njit(cache=True)
@@ -365,12 +452,19 @@ def regressor_matrix(table: TermTable, S: np.ndarray, start: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def free_run_kernel(S, start, stop, table, coef, sdy_row, sy_row, limit):  # pragma: no cover
-    """Simulate samples ``start … stop-1`` in place; return the first diverging index or -1."""
+def free_run_kernel(
+    S, start, stop, table, coef, sdy_row, sy_row, limit, shapes
+):  # pragma: no cover - compiled
+    """Simulate samples ``start … stop-1`` in place; return the first diverging index or -1.
+
+    ``shapes`` (n_operators, 2) are the operators of the last rows of ``S``.
+    """
     flat = S.reshape(-1)
     n_rows = S.shape[1]
     for k in range(start, stop):
         acc = model_output(flat, n_rows, k, coef, table)
+        if shapes.shape[0]:
+            update_operators(S, k, acc, shapes)
         S[k, OUTPUT_ROW] = acc
         if not (abs(acc) <= limit):
             return k
@@ -381,7 +475,7 @@ def free_run_kernel(S, start, stop, table, coef, sdy_row, sy_row, limit):  # pra
 
 @njit(cache=True)
 def n_step_kernel(
-    S, Smeas, start, horizon, table, coef, sdy_row, sy_row, max_lag, limit
+    S, Smeas, start, horizon, table, coef, sdy_row, sy_row, max_lag, limit, shapes
 ):  # pragma: no cover - compiled
     """Block ``horizon``-step-ahead prediction: restart from measured data every block.
 
@@ -396,8 +490,10 @@ def n_step_kernel(
             S[k, OUTPUT_ROW] = Smeas[k, OUTPUT_ROW]
             S[k, sdy_row] = Smeas[k, sdy_row]
             S[k, sy_row] = Smeas[k, sy_row]
+            for r in range(S.shape[1] - shapes.shape[0], S.shape[1]):
+                S[k, r] = Smeas[k, r]
         stop = min(b + horizon, n)
-        bad = free_run_kernel(S, b, stop, table, coef, sdy_row, sy_row, limit)
+        bad = free_run_kernel(S, b, stop, table, coef, sdy_row, sy_row, limit, shapes)
         for k in range(b, stop):
             out[k] = S[k, OUTPUT_ROW]
         if bad >= 0:
@@ -430,6 +526,7 @@ _PLANT_HEAD = 5
 def pack_model(lowered: LoweredModel) -> np.ndarray:
     """Pack a lowered model into one float vector for :func:`narx_step`."""
     table = lowered.table
+    table.require_no_operators("a NARX model as a plant (narx_step)")
     head = [
         table.n_inputs,
         n_signal_rows(table.n_inputs),

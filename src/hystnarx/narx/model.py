@@ -127,6 +127,11 @@ class PolynomialNARX:
         """True when the model has noise (``e``) terms from extended least squares."""
         return any(f.signal.kind == Kind.NOISE for t in self.terms for f in t.factors)
 
+    @property
+    def has_operators(self) -> bool:
+        """True when the model reads hysteresis-operator signals (``bw(y; g, h)``)."""
+        return bool(self._table.operators)
+
     def lowered(self) -> LoweredModel:
         """The model in the form the compiled kernels read (:mod:`hystnarx.narx.lowered`)."""
         return LoweredModel(self._table, self.coefficients, self.start)
@@ -176,7 +181,7 @@ class PolynomialNARX:
         """Regressor matrix Ψ (eq. 6) from measured data, rows ``start … N-1``."""
         xa, ya = self._prepare(x, y)
         self._check_length(len(ya))
-        S = signal_matrix(ya, xa)
+        S = signal_matrix(ya, xa, self._table.shapes)
         return regressor_matrix(self._table, S, self.start)
 
     # ------------------------------------------------------------------ simulation
@@ -188,7 +193,7 @@ class PolynomialNARX:
         """
         xa, ya = self._prepare(x, y)
         self._check_length(len(ya))
-        S = signal_matrix(ya, xa)
+        S = signal_matrix(ya, xa, self._table.shapes)
         if self.has_noise_terms:
             t = self._table
             return one_step_noise_kernel(
@@ -237,12 +242,13 @@ class PolynomialNARX:
         n = xa.shape[0]
         self._check_length(n)
         y0 = self._initial(y_initial, n)
-        S = signal_matrix(y0, xa)
+        S = signal_matrix(y0, xa, self._table.shapes)
         t = self._table
         lim = self._limit(limit)
         lay = t.layout
         bad = free_run_kernel(
-            S, self.start, n, t.arrays, self.coefficients, lay.sign_doutput, lay.sign_output, lim
+            S, self.start, n, t.arrays, self.coefficients, lay.sign_doutput, lay.sign_output, lim,
+            t.shapes,
         )
         return self._finish(S[:, 0].copy(), bad, on_divergence, lim)
 
@@ -259,9 +265,9 @@ class PolynomialNARX:
         xa, ya = self._prepare(x, y)
         n = len(ya)
         self._check_length(n)
-        Smeas = signal_matrix(ya, xa)
-        S = Smeas.copy()
         model = self.process_model() if self.has_noise_terms else self
+        Smeas = signal_matrix(ya, xa, model._table.shapes)
+        S = Smeas.copy()
         t = model._table
         lay = t.layout
         lim = self._limit(limit)
@@ -276,6 +282,7 @@ class PolynomialNARX:
             lay.sign_output,
             self.start,
             lim,
+            t.shapes,
         )
         return self._finish(S[:, 0].copy(), bad, "raise", lim)
 

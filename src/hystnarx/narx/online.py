@@ -343,6 +343,7 @@ def rls_params(
     """The RLS parameter vector of ``model``'s structure (header, packed terms, adapted)."""
     low = model.lowered()
     table = low.table
+    table.require_no_operators("online adaptation (OnlineNARX)")
     idx = list(range(model.n_terms)) if adapted is None else list(adapted)
     head = np.zeros(R_HEAD)
     head[R_M] = model.n_inputs

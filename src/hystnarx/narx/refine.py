@@ -61,7 +61,14 @@ from scipy.optimize import least_squares as _scipy_least_squares
 
 from .._validation import as_inputs, as_signal, check_choice, check_scalar
 from ..errors import ConvergenceError, InputError
-from .lowered import OUTPUT_ROW, factor_product, sign, signal_matrix, term_product
+from .lowered import (
+    OUTPUT_ROW,
+    factor_product,
+    sign,
+    signal_matrix,
+    term_product,
+    update_operators,
+)
 from .model import PolynomialNARX
 from .terms import Term, as_terms
 
@@ -119,13 +126,15 @@ class RefineInfo:
 
 @njit(cache=True)
 def simulate_sensitivity_kernel(
-    S, start, table, coef, sdy_row, sy_row, limit, J, want_jac
+    S, start, table, coef, sdy_row, sy_row, limit, J, want_jac, shapes
 ):  # pragma: no cover - compiled
     """Free-run samples ``start … N-1`` of ``S`` in place and, if asked, their sensitivities.
 
     ``J`` (N, P) receives ``∂ŷ_k/∂θ_t``; rows before ``start`` must be zero. Output-derived
     rows of ``S`` are row 0 (``y``, differentiable) and the sign rows ``sdy_row`` and
-    ``sy_row`` (derivative 0). Returns the first sample with ``not |ŷ| ≤ limit`` or -1.
+    ``sy_row`` (derivative 0). Operator rows (``shapes``) are simulated, but ``J`` does not
+    follow them (models with operators take a finite-difference Jacobian). Returns the
+    first sample with ``not |ŷ| ≤ limit`` or -1.
     """
     term_start, f_sig, f_lag, f_pow = table
     n = S.shape[0]
@@ -155,6 +164,8 @@ def simulate_sensitivity_kernel(
                     d = coef[t] * (1.0 if p == 1 else p * x ** (p - 1))
                     d = factor_product(flat, R, k, d, term_start[t], j, table)
                     g[f_lag[j]] += factor_product(flat, R, k, d, j + 1, term_start[t + 1], table)
+        if shapes.shape[0]:
+            update_operators(S, k, acc, shapes)
         S[k, OUTPUT_ROW] = acc
         if not (abs(acc) <= limit):
             return k
@@ -243,7 +254,7 @@ class _Problem:
             y0 = np.zeros(r.y.shape[0])
             if initial == "measured":
                 y0[: self.start] = r.y[: self.start]
-            self.S0.append(signal_matrix(y0, r.x))
+            self.S0.append(signal_matrix(y0, r.x, self.lowered.table.shapes))
         self.n_res = sum(r.y.shape[0] - r.first for r in recs)
         self._key = None
         self._res = None
@@ -256,13 +267,35 @@ class _Problem:
         key = theta.tobytes()
         if key == self._key and (self._jac is not None or not want_jac):
             return self._res, self._jac
+        exact = want_jac and not self.lowered.table.operators
+        res, jac, any_bad, self.last_bad = self._simulate(theta, exact)
+        if want_jac and not exact:
+            jac = self._forward_differences(theta, res)
+        if any_bad:
+            self.diverged += 1
+        self.last_diverged = any_bad
+        self._key, self._res, self._jac = key, res, jac
+        return res, jac
+
+    def _forward_differences(self, theta, res):
+        """``∂e/∂θ`` by forward differences (steps √ε·max(1, |θ_t|)), for operator models,
+        whose states the compiled sensitivities do not follow."""
+        jac = np.empty((self.n_res, self.nt))
+        for t in range(self.nt):
+            step = np.sqrt(np.finfo(float).eps) * max(1.0, abs(theta[t]))
+            shifted = theta.copy()
+            shifted[t] += step
+            jac[:, t] = (self._simulate(shifted, False)[0] - res) / step
+        return jac
+
+    def _simulate(self, theta, want_jac):
         table = self.lowered.table
         lay = table.layout
         res = np.empty(self.n_res)
         jac = np.empty((self.n_res, self.nt)) if want_jac else None
         o = 0
         any_bad = False
-        self.last_bad = []
+        last_bad = []
         for r, S0 in zip(self.recs, self.S0):
             S = S0.copy()
             n = S.shape[0]
@@ -277,8 +310,9 @@ class _Problem:
                 self.limit,
                 J,
                 want_jac,
+                table.shapes,
             )
-            self.last_bad.append(int(bad))
+            last_bad.append(int(bad))
             m = n - r.first
             yhat = S[:, 0]
             if bad >= 0:
@@ -294,11 +328,7 @@ class _Problem:
             if want_jac:
                 jac[o : o + m] = J[r.first :]
             o += m
-        if any_bad:
-            self.diverged += 1
-        self.last_diverged = any_bad
-        self._key, self._res, self._jac = key, res, jac
-        return res, jac
+        return res, jac, any_bad, last_bad
 
     def fun(self, theta):
         return self.evaluate(np.ascontiguousarray(theta, dtype=np.float64), False)[0]

@@ -61,13 +61,22 @@ from .identification import frols, least_squares
 from .identification import prune as prune_one_step
 from .model import PolynomialNARX
 from .refine import prune_free_run, refine_free_run
-from .terms import Kind, Term, as_terms, base_signals, candidate_terms, max_lag_of
+from .terms import (
+    Kind,
+    Term,
+    as_terms,
+    base_signals,
+    bouc_wen_output,
+    candidate_terms,
+    max_lag_of,
+)
 
 __all__ = [
     "SIGN_SETS",
     "SearchCandidate",
     "SearchResult",
     "TiedTermSet",
+    "bouc_wen_operator_set",
     "estimate_input_delay",
     "rate_independent_set",
     "structure_search",
@@ -328,6 +337,66 @@ def rate_independent_set(
     offset[offset_term] = 1.0
     terms = tuple(sorted(index, key=index.__getitem__))
     return TiedTermSet(terms, tuple(map(tuple, basis.tolist())), tuple(offset.tolist()))
+
+
+#: default Bouc–Wen operator shapes, in units of 1/(the output's standard deviation)
+OPERATOR_G = (0.2, 0.6, 2.0)
+OPERATOR_H = (-2.0, -0.6, -0.2, 0.2, 0.6, 2.0)
+
+
+def bouc_wen_operator_set(
+    y_scale: float,
+    *,
+    delay: int = 1,
+    y_lags: int = 3,
+    x_lags: int = 3,
+    g: Sequence[float] = OPERATOR_G,
+    h: Sequence[float] = OPERATOR_H,
+) -> list[str]:
+    """An ARX model plus a bank of Bouc–Wen operators of the output (grey-box candidates).
+
+    .. math::
+
+        y_k = \\sum_{i=1}^{n_y} a_i y_{k-i} + \\sum_{j=d}^{d+n_x-1} b_j x_{k-j}
+              + \\sum_{r} c_r\\,w^{(r)}_{k-1},
+        \\qquad w^{(r)} = \\mathrm{bw}(y;\\,g_r, h_r)
+
+    for every pair ``(g_r, h_r)`` of the grid ``g × h`` divided by ``y_scale``. It is the
+    structure of a mass–spring system with a Bouc–Wen element (the benchmark law
+    ``m ÿ + c ẏ + k y + z = u``, ``z`` a Bouc–Wen operator of ``y``) discretised, with the
+    unknown shape of ``z`` spanned by operators of fixed shape and fitted weights, as the
+    play-operator weights of a Prandtl–Ishlinskii model are: the operators carry the
+    hysteresis memory that finite lags of ``y`` and signs of its increments can only
+    approximate. Fit with ``term_set_criteria=("all",)`` and refine in free run.
+
+    Parameters
+    ----------
+    y_scale : float
+        The output's scale, e.g. the standard deviation of the training output (its unit).
+    delay : int
+        Input delay d ≥ 0 (samples).
+    y_lags, x_lags : int
+        ``n_y`` output lags and ``n_x`` input lags.
+    g, h : sequence of float
+        The shape grid, dimensionless (times ``1/y_scale``); each shape is rounded to three
+        significant digits so that the terms print readably.
+
+    Returns
+    -------
+    list of str
+        The terms, for ``structure_search(..., term_sets={name: terms})``.
+    """
+    scale = check_scalar(y_scale, "y_scale", positive=True)
+    d = int(check_scalar(delay, "delay", integer=True, nonnegative=True))
+    ny = int(check_scalar(y_lags, "y_lags", integer=True, low=1))
+    nx = int(check_scalar(x_lags, "x_lags", integer=True, low=1))
+    if not len(g) or not len(h):
+        raise InputError("g" if not len(g) else "h", "needs at least one shape value")
+    shapes = {(float(f"{gi / scale:.3g}"), float(f"{hi / scale:.3g}")) for gi in g for hi in h}
+    terms = [f"y[k-{i}]" for i in range(1, ny + 1)]
+    terms += [f"x1[k-{j}]" for j in range(d, d + nx)]
+    terms += [str(bouc_wen_output(a, b).at(1)) for a, b in sorted(shapes)]
+    return terms
 
 
 # ----------------------------------------------------------------- candidates

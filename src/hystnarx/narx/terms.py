@@ -14,7 +14,22 @@ text                          kind                     meaning at sample ``k``
 ``sign(x1[k-1])``             ``Kind.SIGN_INPUT``      ``sign(x_i,k)`` (Example 8)
 ``sign(y[k-1])``              ``Kind.SIGN_OUTPUT``     ``sign(y_k)``
 ``e[k-1]``                    ``Kind.NOISE``           one-step residual (noise model, ELS)
+``bw(y[k-1];g,h)``            ``Kind.OUTPUT_OPERATOR`` Bouc–Wen operator of the output (below)
 ============================  =======================  ==========================================
+
+The operator signal ``w = bw(y; g, h)`` is the rate-independent Bouc–Wen (ν = 1) hysteresis
+operator of the output, a hidden state with memory (Bouc 1967; Wen 1976; the benchmark's law
+``ż = αẏ − β(γ|ẏ|z + δẏ|z|)`` written per unit α, ``w = z/α``, with ``g = βγ``, ``h = βδ`` in
+1/output unit):
+
+.. math::
+
+    \\frac{dw}{dy} = 1 - \\bigl(g\\,\\mathrm{sign}(\\dot y) + h\\,\\mathrm{sign}(w)\\bigr)\\,w,
+    \\qquad w_0 = 0,
+
+integrated exactly along the straight line from ``y_{k-1}`` to ``y_k`` at every sample (see
+:func:`hystnarx.narx.lowered.bouc_wen_step`). It is recomputed from the simulated output in
+free run, like the sign signals of the output.
 
 Sign signals take the values −1, 0, +1 (``sign(0) = 0``; the first sample of an increment
 signal is 0). Their powers are restricted to 1 in generated candidate sets (``sign**2`` is
@@ -52,10 +67,13 @@ class Kind(enum.IntEnum):
     SIGN_INPUT = 4
     SIGN_OUTPUT = 5
     NOISE = 6
+    OUTPUT_OPERATOR = 7
 
 
 _SIGN_KINDS = frozenset({Kind.SIGN_DINPUT, Kind.SIGN_DOUTPUT, Kind.SIGN_INPUT, Kind.SIGN_OUTPUT})
-_OUTPUT_DERIVED = frozenset({Kind.OUTPUT, Kind.SIGN_DOUTPUT, Kind.SIGN_OUTPUT})
+_OUTPUT_DERIVED = frozenset(
+    {Kind.OUTPUT, Kind.SIGN_DOUTPUT, Kind.SIGN_OUTPUT, Kind.OUTPUT_OPERATOR}
+)
 _INPUT_KINDS = frozenset({Kind.INPUT, Kind.SIGN_DINPUT, Kind.SIGN_INPUT})
 
 
@@ -70,12 +88,19 @@ class Signal:
         What the signal is.
     index : int
         Input number (1-based) for input kinds; 0 otherwise.
+    shape : tuple of float
+        ``(g, h)`` of an ``OUTPUT_OPERATOR`` (1/output unit); empty otherwise.
     """
 
     kind: Kind
     index: int = 0
+    shape: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
+        if self.kind == Kind.OUTPUT_OPERATOR:
+            _check_shape(self.shape)
+        elif self.shape:
+            raise InputError("shape", f"{self.kind.name} takes no shape parameters")
         if self.kind in _INPUT_KINDS:
             if self.index < 1:
                 raise InputError("index", f"input signals are numbered from 1, got {self.index}")
@@ -107,14 +132,24 @@ class Signal:
         """A factor of this signal at ``lag``."""
         return Factor(self, lag, power)
 
-    def _key(self) -> tuple[int, int]:
-        return (int(self.kind), self.index)
+    @property
+    def is_operator(self) -> bool:
+        """True for a hysteresis operator with an internal state (``bw(y; g, h)``)."""
+        return self.kind == Kind.OUTPUT_OPERATOR
+
+    def _key(self) -> tuple:
+        return (int(self.kind), self.index, self.shape)
 
     def __lt__(self, other: Signal) -> bool:
         return self._key() < other._key()
 
     def __str__(self) -> str:
         return self.name
+
+
+def _check_shape(shape: tuple[float, ...]) -> None:
+    if len(shape) != 2 or not all(isinstance(v, float) and math.isfinite(v) for v in shape):
+        raise InputError("shape", f"must be two finite floats (g, h), got {shape!r}")
 
 
 OUTPUT = Signal(Kind.OUTPUT)
@@ -138,9 +173,25 @@ def sign_input(i: int) -> Signal:
     return Signal(Kind.SIGN_INPUT, i)
 
 
+def bouc_wen_output(g: float, h: float) -> Signal:
+    """The Bouc–Wen operator of the output, ``bw(y; g, h)`` (module docstring).
+
+    Parameters
+    ----------
+    g, h : float
+        Shape parameters ``βγ`` and ``βδ`` (1/output unit). The loading branch
+        (``w`` growing with ``y``) saturates at ``w = 1/(g + h)`` when ``g + h > 0``.
+    """
+    try:
+        shape = (float(g), float(h))
+    except (TypeError, ValueError):
+        raise InputError("shape", f"g and h must be numbers, got {g!r}, {h!r}") from None
+    return Signal(Kind.OUTPUT_OPERATOR, 0, shape)
+
+
 def _var_text(s: Signal, reference: bool = False) -> str:
     y = "yref" if reference else "y"
-    if s.kind in (Kind.OUTPUT, Kind.SIGN_OUTPUT):
+    if s.kind in (Kind.OUTPUT, Kind.SIGN_OUTPUT, Kind.OUTPUT_OPERATOR):
         return y
     if s.kind == Kind.SIGN_DOUTPUT:
         return f"d{y}"
@@ -160,6 +211,8 @@ def _signal_text(s: Signal, lag: int | None, reference: bool = False) -> str:
     var = _var_text(s, reference)
     if lag is not None:
         var = f"{var}[{sample_text(lag)}]"
+    if s.is_operator:
+        return f"bw({var};{s.shape[0]!r},{s.shape[1]!r})"
     return f"sign({var})" if s.is_sign else var
 
 
@@ -178,6 +231,8 @@ def _signal_latex(s: Signal, lag: int, reference: bool = False) -> str:
         return rf"\operatorname{{sign}}({y})"
     if s.kind == Kind.SIGN_DINPUT:
         return rf"\operatorname{{sign}}(\Delta x_{{{s.index},{sub}}})"
+    if s.is_operator:
+        return rf"\operatorname{{bw}}_{{{s.shape[0]:g},{s.shape[1]:g}}}({y})"
     return rf"\operatorname{{sign}}(\Delta {y})"
 
 
@@ -380,13 +435,14 @@ class Cluster:
 
 _FACTOR_RE = re.compile(
     r"""^(?:
-        sign\((?P<svar>d?[a-zA-Z_][a-zA-Z_0-9]*)(?:\[(?P<slag>[^\]]*)\])?\)
+        bw\((?P<bvar>y)(?:\[(?P<blag>[^\];]*)\])?;(?P<bg>[^,;()]+),(?P<bh>[^,;()]+)\)
+      | sign\((?P<svar>d?[a-zA-Z_][a-zA-Z_0-9]*)(?:\[(?P<slag>[^\]]*)\])?\)
       | (?P<var>[a-zA-Z_][a-zA-Z_0-9]*)(?:\[(?P<lag>[^\]]*)\])?
     )(?:\^(?P<pow>\d+))?$""",
     re.VERBOSE,
 )
 _LAG_RE = re.compile(r"^k(?:-(\d+))?$")
-_KNOWN = "y, x1, x2, …, e, sign(dx1), sign(dy), sign(x1), sign(y)"
+_KNOWN = "y, x1, x2, …, e, sign(dx1), sign(dy), sign(x1), sign(y), bw(y;g,h)"
 
 
 def _parse_lag(raw: str | None, text: str, *, required: bool) -> int | None:
@@ -438,7 +494,15 @@ def _parse_factor(part: str, text: str, *, lag_required: bool) -> tuple[Signal, 
     power = int(m.group("pow") or 1)
     if power < 1:
         raise TermSyntaxError("term", f"{text!r}: power must be ≥ 1 in {part!r}")
-    if m.group("svar") is not None:
+    if m.group("bvar") is not None:
+        try:
+            signal = bouc_wen_output(float(m.group("bg")), float(m.group("bh")))
+        except (ValueError, InputError):
+            raise TermSyntaxError(
+                "term", f"{text!r}: bw(y[k-j];g,h) needs two finite numbers in {part!r}"
+            ) from None
+        lag = _parse_lag(m.group("blag"), text, required=lag_required)
+    elif m.group("svar") is not None:
         signal = _parse_signal(m.group("svar"), True, text)
         lag = _parse_lag(m.group("slag"), text, required=lag_required)
     else:
