@@ -12,6 +12,7 @@ from hystnarx.analysis import bounding_structure, hysteresis_check
 from hystnarx.errors import InputError, TermSyntaxError
 from hystnarx.inverse.invertibility import invertibility, invertibility_accept
 from hystnarx.inverse.law import derive_inverse
+from hystnarx.narx.identification import identify
 from hystnarx.narx.lowered import bouc_wen_step
 from hystnarx.narx.model import NARXPlant, PolynomialNARX
 from hystnarx.narx.online import OnlineNARX
@@ -121,6 +122,20 @@ def test_free_run_one_step_and_n_step_agree_over_random_models():
     assert ran >= 30
 
 
+def test_frols_selects_the_true_operator_among_candidates():
+    """Identification fills the operator rows from the measured output: FROLS picks the
+    true terms out of a bank of operators and least squares recovers θ."""
+    rng = np.random.default_rng(2)
+    true = PolynomialNARX(TERMS, THETA)
+    x = rng.uniform(-1, 1, 4000)
+    y = true.free_run(x)
+    decoys = [f"bw(y[k-1];{g!r},{h!r})" for g in (0.5, 2.0) for h in (-2.0, 2.0)]
+    model = identify(x, y, terms=TERMS + decoys + ["x1[k-2]", "y[k-3]"])
+    assert sorted(map(str, model.terms)) == sorted(TERMS)
+    np.testing.assert_allclose(
+        [model.coefficient(t) for t in TERMS], THETA, rtol=1e-8, atol=1e-10)
+
+
 def test_divergence_is_detected_with_operators():
     m = PolynomialNARX(["y[k-1]", "x1[k-1]", "bw(y[k-1];0.3,-5.0)"], [1.0, 1.0, 1.0])
     y = m.free_run(np.ones(2000), on_divergence="flag")
@@ -178,3 +193,13 @@ def test_the_rest_of_the_library_refuses_operator_models_clearly():
             call()
     row = invertibility_accept((-1, 1))(m, {})
     assert row["invertible"].startswith("no") and row["accept"] is False
+
+
+def test_cli_analyze_refuses_an_operator_model_in_one_line(tmp_path, capsys):
+    from hystnarx.cli import main
+
+    PolynomialNARX(TERMS, THETA).save(tmp_path / "m.json")
+    assert main(["analyze", str(tmp_path / "m.json"), "--x-range", "-1", "1"]) == 2
+    out = capsys.readouterr()
+    assert out.out == ""
+    assert out.err.count("\n") == 1 and "hysteresis-operator signals" in out.err

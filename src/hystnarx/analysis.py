@@ -73,6 +73,7 @@ __all__ = [
     "HysteresisVerdict",
     "StabilityInterval",
     "bounding_structure",
+    "check_analysable",
     "cluster_coefficients",
     "cluster_table",
     "equilibria",
@@ -195,11 +196,18 @@ def _compile(model: PolynomialNARX) -> _Compiled:
     )
 
 
+def check_analysable(model: Any) -> None:
+    """Raise :class:`~hystnarx.errors.InputError` unless the steady-state analysis of this
+    module applies to ``model``: a polynomial NARX model without hysteresis-operator signals
+    (at a held output an operator keeps whatever value its path left, so such a model has
+    no steady-state polynomial)."""
+    _check_model(model)
+
+
 def _check_model(model: Any) -> None:
     if not (hasattr(model, "terms") and hasattr(model, "coefficients")):
         raise InputError("model", f"must be a PolynomialNARX, got {type(model).__name__}")
     if getattr(model, "has_operators", False):
-        # at a held output an operator keeps whatever value its path left: no steady polynomial
         model.lowered().table.require_no_operators("the steady-state (bounding-structure) analysis")
 
 

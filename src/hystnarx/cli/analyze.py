@@ -84,6 +84,7 @@ def _run_analyze(args: argparse.Namespace, ui: _UI) -> dict[str, Any]:
 
     plot = _check_plot(args.plot)
     model = _load_model(args.model)
+    analysis.check_analysable(model)  # before the first line of the report
     if not 1 <= args.input <= model.n_inputs:
         raise InputError("--input", f"must be between 1 and {model.n_inputs}, got {args.input}")
     lo, hi = _x_range(model, args.x_range, args.input)

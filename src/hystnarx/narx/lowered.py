@@ -8,7 +8,11 @@ The signal matrix ``S`` has one row per sample and one column per signal; which 
 which signal is the :class:`SignalLayout` (named rows, written once here as the compiled
 ``*_row`` functions that both Python and the kernels call). Input-derived columns are filled
 before a simulation; output-derived columns are written by the kernels as the output is
-simulated.
+simulated. A model's hysteresis-operator signals (``bw(y; g, h)``, states with memory) take
+one row each after the fixed rows (``SignalLayout.operators``); the free-run, n-step and
+sensitivity kernels update them through :func:`update_operators`, and the fixed-window
+kernels (plant step, online RLS, inverse law) refuse such models
+(:meth:`TermTable.require_no_operators`).
 
 Every kernel — free-run, n-step and one-step prediction here, the sensitivity kernel of
 :mod:`hystnarx.narx.refine`, the plant step :func:`narx_step` and the inverse law of

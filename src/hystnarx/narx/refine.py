@@ -31,7 +31,9 @@ obtained by differentiating the model equation (eq. 3–4) along the simulation,
 with ``s_k = 0`` over the initial conditions. Sign signals are piecewise constant in the
 output, so their derivative is zero almost everywhere (the residual is discontinuous where a
 sign flips; in practice these flips are rare events and the Gauss–Newton steps are
-unaffected). Simulation and sensitivities run in one ``numba`` kernel, O(N·L·P) per
+unaffected). Models with hysteresis-operator signals (``bw(y; g, h)``, whose states the
+compiled recursion does not follow) take a forward-difference Jacobian instead, one
+simulation per coefficient. Simulation and sensitivities run in one ``numba`` kernel, O(N·L·P) per
 evaluation for N samples, max lag L and P terms.
 
 Divergence guard: a trial parameter vector whose simulation leaves ``|ŷ| ≤ limit`` (default
@@ -245,6 +247,7 @@ class _Problem:
 
     def __init__(self, model, recs, initial, limit):
         self.lowered = model.lowered()
+        self.shapes = self.lowered.table.shapes
         self.start = self.lowered.start
         self.recs = recs
         self.limit = limit
@@ -254,7 +257,7 @@ class _Problem:
             y0 = np.zeros(r.y.shape[0])
             if initial == "measured":
                 y0[: self.start] = r.y[: self.start]
-            self.S0.append(signal_matrix(y0, r.x, self.lowered.table.shapes))
+            self.S0.append(signal_matrix(y0, r.x, self.shapes))
         self.n_res = sum(r.y.shape[0] - r.first for r in recs)
         self._key = None
         self._res = None
@@ -267,7 +270,7 @@ class _Problem:
         key = theta.tobytes()
         if key == self._key and (self._jac is not None or not want_jac):
             return self._res, self._jac
-        exact = want_jac and not self.lowered.table.operators
+        exact = want_jac and not self.shapes.shape[0]
         res, jac, any_bad, self.last_bad = self._simulate(theta, exact)
         if want_jac and not exact:
             jac = self._forward_differences(theta, res)
@@ -310,7 +313,7 @@ class _Problem:
                 self.limit,
                 J,
                 want_jac,
-                table.shapes,
+                self.shapes,
             )
             last_bad.append(int(bad))
             m = n - r.first
