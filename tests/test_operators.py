@@ -10,10 +10,10 @@ import pytest
 
 from hystnarx.analysis import bounding_structure, hysteresis_check
 from hystnarx.errors import InputError, TermSyntaxError
-from hystnarx.inverse.invertibility import invertibility, invertibility_accept
+from hystnarx.inverse import InverseCompensator
 from hystnarx.inverse.law import derive_inverse
 from hystnarx.narx.identification import identify
-from hystnarx.narx.lowered import bouc_wen_step
+from hystnarx.narx.lowered import bouc_wen_step, signal_matrix
 from hystnarx.narx.model import NARXPlant, PolynomialNARX
 from hystnarx.narx.online import OnlineNARX
 from hystnarx.narx.refine import refine_free_run
@@ -184,15 +184,65 @@ def test_search_selects_the_operator_set_on_a_plant_with_an_operator_state():
                                           if not r["name"].startswith("operators"))
 
 
+# a bounded operator model (g + h > 0 on both operators: the loading branches saturate)
+BOUNDED = ["y[k-1]", "y[k-2]", "x1[k-1]", "bw(y[k-1];0.5,0.3)", "bw(y[k-2];2.0,0.5)"]
+BOUNDED_THETA = np.array([1.2, -0.4, 0.15, 0.05, -0.08])
+
+
+def _reference(n=3000):
+    t = np.arange(n)
+    return 0.8 * np.sin(2 * np.pi * t / 400) + 0.3 * np.sin(2 * np.pi * t / 97)
+
+
+def test_inverse_of_an_operator_model_tracks_the_model_exactly():
+    """The law reads the operators of the reference path (eq. 16 with w from yref): the
+    model driven by its own inverse follows the reference to rounding."""
+    m = PolynomialNARX(BOUNDED, BOUNDED_THETA)
+    law = derive_inverse(m)
+    assert "bw(yref[k];0.5,0.3)" in law.equation() and "bw(yref[k-1];2.0,0.5)" in law.equation()
+    r = _reference()
+    comp = InverseCompensator(m, u_min=-50, u_max=50)
+    assert comp.invertibility_.ok, str(comp.invertibility_)
+    u = comp.compensate(r)
+    y = m.free_run(u, r[: m.start])
+    assert np.max(np.abs(y - r)) < 1e-12
+    comp.reset(r[0])
+    assert np.array_equal([comp.step(v) for v in r[1:]], u[:-1])
+
+
+def test_inverse_in_measured_mode_reads_the_operators_of_the_measured_output():
+    m = PolynomialNARX(BOUNDED, BOUNDED_THETA)
+    rng = np.random.default_rng(4)
+    r = _reference(1500)
+    y = r + 0.05 * rng.standard_normal(r.size)
+    comp = InverseCompensator(m, u_min=-1e3, u_max=1e3, output_source="measured",
+                              on_not_invertible="ignore")
+    u = comp.compensate(r, y=y)
+    shapes = np.array([[0.5, 0.3], [2.0, 0.5]])
+    w = signal_matrix(y, np.zeros((y.size, 1)), shapes)[:, -2:]  # operators of the measured y
+    k = np.arange(2, r.size - 1)
+    a1, a2, b, c1, c2 = BOUNDED_THETA
+    want = (r[k + 1] - a1 * y[k] - a2 * y[k - 1] - c1 * w[k, 0] - c2 * w[k - 1, 1]) / b
+    np.testing.assert_allclose(u[k], want, rtol=1e-10, atol=1e-9)
+
+
+def test_a_model_with_operators_runs_as_a_plant_bit_for_bit():
+    m = PolynomialNARX(["y[k-1]", "x1[k-1]", "bw(y[k-1];0.5,0.3)", "x1[k-1]*bw(y[k-1];2.0,0.5)"],
+                       [0.8, 0.15, 0.05, -0.08])
+    u = np.random.default_rng(0).uniform(-1, 1, 500)
+    for y0 in (0.0, 0.4):
+        plant = NARXPlant(m, [y0])
+        np.testing.assert_array_equal(plant.simulate(u), m.free_run(u, [y0]))
+        online = [plant.reset()] + [plant.step(v) for v in u[:-1]]
+        np.testing.assert_array_equal(online, m.free_run(u, [y0]))
+
+
 def test_the_rest_of_the_library_refuses_operator_models_clearly():
     m = PolynomialNARX(TERMS, THETA)
-    for call in (lambda: derive_inverse(m), lambda: invertibility(m, x_range=(-1, 1)),
-                 lambda: bounding_structure(m, (-1, 1)), lambda: hysteresis_check(m, (-1, 1)),
-                 lambda: NARXPlant(m), lambda: OnlineNARX(m)):
+    for call in (lambda: bounding_structure(m, (-1, 1)), lambda: hysteresis_check(m, (-1, 1)),
+                 lambda: OnlineNARX(m)):
         with pytest.raises(InputError, match="hysteresis-operator signals"):
             call()
-    row = invertibility_accept((-1, 1))(m, {})
-    assert row["invertible"].startswith("no") and row["accept"] is False
 
 
 def test_cli_analyze_refuses_an_operator_model_in_one_line(tmp_path, capsys):

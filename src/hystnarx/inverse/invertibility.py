@@ -319,7 +319,6 @@ def invertibility(
     """
     if not isinstance(model, PolynomialNARX):
         raise InputError("model", f"must be a PolynomialNARX, got {type(model).__name__}")
-    model.lowered().table.require_no_operators("the invertibility check")
     if model.n_inputs != 1:
         raise InputError("model", "the invertibility check supports single-input models")
     if excitation is not None:
@@ -487,9 +486,6 @@ def invertibility_accept(
     lo, hi = (float(v) for v in x_range)
 
     def accept(model: PolynomialNARX, row: Any) -> dict[str, Any]:
-        if model.has_operators:
-            return {"invertible": "no (hysteresis operators: no inverse law)",
-                    "accept": not reject}
         rep = invertibility(model, x_range=(lo, hi), **options)
         return {"invertible": rep.short, "accept": rep.ok or not reject}
 

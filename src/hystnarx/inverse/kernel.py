@@ -27,6 +27,7 @@ from ..narx.lowered import (
     OUTPUT_ROW,
     SignalLayout,
     TermTable,
+    bouc_wen_step,
     input_row,
     pack_terms,
     sign,
@@ -43,20 +44,22 @@ __all__ = ["compensate_kernel", "initial_state", "inverse_step", "law_step", "lo
 H_M, H_ROWS, H_W, H_C0, H_NT, H_NF, H_XROW, H_SROW, H_QROW = range(9)
 H_HAS_S, H_HAS_Q, H_MODE, H_SOURCE, H_UMIN, H_UMAX, H_RATE = range(9, 16)
 H_MINGAIN, H_MINSTEP, H_DEG, H_NOTHER, H_SDY, H_SY, H_BAND, H_YBAND = range(16, 24)
-HEAD = 24
+H_NOPS = 24
+HEAD = 25
 # followed by: pack_terms(known parts) (nt + 1 + 3 nf), coef (nt), px (nt), ps (nt), pq (nt),
-# other input numbers (n_other).
+# other input numbers (n_other), the (g, h) of each output operator (2 n_ops; their rows
+# are the last n_ops rows of H).
 N_BRANCHES = 9
 
 
 def lower(law: InverseLaw, settings: dict[str, float]) -> tuple[np.ndarray, int, int]:
     """Parameter vector of ``law`` with actuator ``settings``; also ``(rows, W)`` of ``H``."""
     m = law.model.n_inputs
-    lay = SignalLayout(m)
     past = max(law.max_past_lag, 1)
     width = past + law.lead + 2
     c0 = width - 1 - law.lead
     table = TermTable.from_terms([t.known for t in law.terms], m)
+    lay = table.layout
     others = [j for j in range(1, m + 1) if j != law.input]
     head = np.zeros(HEAD)
     head[H_M], head[H_ROWS], head[H_W], head[H_C0] = m, lay.n_rows, width, c0
@@ -76,6 +79,7 @@ def lower(law: InverseLaw, settings: dict[str, float]) -> tuple[np.ndarray, int,
     head[H_SY] = lay.sign_output
     head[H_BAND] = settings.get("dead_band", 0.0)
     head[H_YBAND] = settings.get("output_dead_band", 0.0)
+    head[H_NOPS] = len(table.operators)
     f64 = lambda v: np.asarray(v, dtype=np.float64)  # noqa: E731
     params = np.concatenate(
         [
@@ -86,6 +90,7 @@ def lower(law: InverseLaw, settings: dict[str, float]) -> tuple[np.ndarray, int,
             f64([t.s_power for t in law.terms]),
             f64([t.sigma_power for t in law.terms]),
             f64(others),
+            table.shapes.reshape(-1),
         ]
     )
     return params, lay.n_rows, width
@@ -94,7 +99,7 @@ def lower(law: InverseLaw, settings: dict[str, float]) -> tuple[np.ndarray, int,
 def initial_state(law: InverseLaw, rows: int, width: int, reference: np.ndarray, u0: float):
     """State before sample 0: references ``reference`` (``L`` values) and input ``u0`` held."""
     L = law.lead
-    lay = SignalLayout(law.model.n_inputs)
+    lay = SignalLayout(law.model.n_inputs)  # the fixed rows; operator rows start at 0
     c0 = width - 1 - L
     H = np.zeros((width, rows))  # samples × rows
     # sample c holds time c - c0 - 1 before the first step (time k = -1)
@@ -310,6 +315,8 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
     o_ps = o_px + nt
     o_pq = o_ps + nt
     o_ot = o_pq + nt
+    n_ops = int(params[H_NOPS])
+    o_ops = o_ot + n_other
 
     # history buffer H[c, r] = state[c * n_rows + r]: samples × rows, as the signal matrix
     # (indexed flat: a per-step reshape costs more than the rest of the step)
@@ -361,6 +368,15 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
             state[c * n_rows + sdy] = sign(y_c - state[(c - 1) * n_rows + OUTPUT_ROW])
         state[c * n_rows + sy] = sign(y_c)
     state[sy] = sign(state[OUTPUT_ROW])
+    # output operators: samples before c0 are final (a reference, or the measured output
+    # written at its step); from c0 on they follow this step's outputs
+    for c in range(max(c0, 1), W):
+        dy = state[c * n_rows + OUTPUT_ROW] - state[(c - 1) * n_rows + OUTPUT_ROW]
+        for r in range(n_ops):
+            row = n_rows - n_ops + r
+            state[c * n_rows + row] = bouc_wen_step(
+                state[(c - 1) * n_rows + row], dy, params[o_ops + 2 * r],
+                params[o_ops + 2 * r + 1])
 
     # known part of every term, read at the current sample c0
     for t in range(nt):

@@ -287,7 +287,6 @@ def derive_inverse(
     """
     if not isinstance(model, PolynomialNARX):
         raise InputError("model", f"must be a PolynomialNARX, got {type(model).__name__}")
-    model.lowered().table.require_no_operators("derive_inverse")
     check_choice(sign_mode, "sign_mode", SIGN_MODES)
     check_choice(output_source, "output_source", OUTPUT_SOURCES)
     number = _input_number(model, input)

@@ -9,9 +9,9 @@ which signal is the :class:`SignalLayout` (named rows, written once here as the 
 ``*_row`` functions that both Python and the kernels call). Input-derived columns are filled
 before a simulation; output-derived columns are written by the kernels as the output is
 simulated. A model's hysteresis-operator signals (``bw(y; g, h)``, states with memory) take
-one row each after the fixed rows (``SignalLayout.operators``); the free-run, n-step and
-sensitivity kernels update them through :func:`update_operators`, and the fixed-window
-kernels (plant step, online RLS, inverse law) refuse such models
+one row each after the fixed rows (``SignalLayout.operators``); every kernel that writes an
+output updates them with :func:`bouc_wen_step` (:func:`update_operators` on a signal
+matrix); the online RLS kernels do not carry them and refuse such models
 (:meth:`TermTable.require_no_operators`).
 
 Every kernel — free-run, n-step and one-step prediction here, the sensitivity kernel of
@@ -201,16 +201,16 @@ class TermTable:
     def require_no_operators(self, what: str) -> None:
         """Raise :class:`~hystnarx.errors.InputError` when the model has operator signals.
 
-        For the kernels that keep a fixed signal window (plant step, online models, the
-        inverse law), which do not carry operator states.
+        For the parts that do not carry operator states (the online RLS kernels, the
+        steady-state analysis).
         """
         if self.operators:
             names = ", ".join(op.name for op in self.operators)
             raise InputError(
                 "model",
                 f"{what} does not support hysteresis-operator signals ({names}); they are "
-                "supported in identification, one-step, n-step and free-run simulation, "
-                "refinement and the structure search",
+                "supported in identification, simulation, refinement, the structure search, "
+                "the inverse law and NARXPlant",
             )
 
     @property
@@ -523,26 +523,28 @@ def one_step_noise_kernel(S, start, table, coef, e_row):  # pragma: no cover - c
 
 # --------------------------------------------------------------------- online stepping
 # Packed parameter vector for a single-input model used as a plant:
-# [m, n_rows, L, n_terms, n_factors, pack_terms(table)..., coef...]
-_PLANT_HEAD = 5
+# [m, n_rows, L, n_terms, n_factors, n_operators, pack_terms(table)..., coef...,
+#  (g, h) of each operator...]
+_PLANT_HEAD = 6
 
 
 def pack_model(lowered: LoweredModel) -> np.ndarray:
     """Pack a lowered model into one float vector for :func:`narx_step`."""
     table = lowered.table
-    table.require_no_operators("a NARX model as a plant (narx_step)")
     head = [
         table.n_inputs,
-        n_signal_rows(table.n_inputs),
+        table.layout.n_rows,
         lowered.start,
         table.n_terms,
         len(table.f_sig),
+        len(table.operators),
     ]
     return np.concatenate(
         [
             np.asarray(head, dtype=np.float64),
             pack_terms(table),
             np.asarray(lowered.coefficients, dtype=np.float64),
+            table.shapes.reshape(-1),
         ]
     )
 
@@ -555,6 +557,10 @@ def plant_state(lowered: LoweredModel, y_history: np.ndarray) -> np.ndarray:
     B[1:, lay.output] = y_history
     B[2:, lay.sign_doutput] = np.sign(np.diff(y_history))
     B[1:, lay.sign_output] = np.sign(y_history)
+    if lay.operators:  # the operators over the history, from 0 at its first sample
+        n_ops = len(lay.operators)
+        B[1:, -n_ops:] = signal_matrix(B[1:, lay.output], np.zeros((L, lay.n_inputs)),
+                                       lowered.table.shapes)[:, -n_ops:]
     return np.concatenate([B.reshape(-1), [1.0]])
 
 
@@ -573,8 +579,10 @@ def narx_step(params, state, u):  # pragma: no cover - compiled
     n_terms = int(params[3])
     nf = int(params[4])
     table = unpack_terms(params, _PLANT_HEAD, n_terms, nf)
+    n_ops = int(params[5])
     o = _PLANT_HEAD + n_terms + 1 + 3 * nf
     coef = params[o : o + n_terms]
+    o_ops = o + n_terms
     W = L + 1
     c = (W - 1) * R  # start of the current sample k in the flat buffer
     x_row = input_row(m, 1)
@@ -587,4 +595,9 @@ def narx_step(params, state, u):  # pragma: no cover - compiled
     state[c + sign_input_row(m, 1)] = sign(u)
     acc = model_output(state, R, W, coef, table)  # sample k + 1 = W: factor (row, lag) at W - lag
     shift_in_output(state, c, R, m, acc)
+    dy = acc - state[c - R + OUTPUT_ROW]
+    for r in range(n_ops):
+        row = R - n_ops + r
+        state[c + row] = bouc_wen_step(state[c - R + row], dy, params[o_ops + 2 * r],
+                                       params[o_ops + 2 * r + 1])
     return acc
