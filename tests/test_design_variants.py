@@ -15,6 +15,7 @@ from hystnarx.baselines import (
 )
 from hystnarx.control.pid import PID
 from hystnarx.design import design_loop, design_variant, prepare_design, run_loop
+from hystnarx.design.procedure import _ranked_models
 from hystnarx.errors import InputError
 from hystnarx.inverse import InverseCompensator
 from hystnarx.plants import Backlash, PrandtlIshlinskii
@@ -37,7 +38,13 @@ def test_variants_share_one_identification(inputs):
     series = design_variant(inputs)
     prev = design_variant(inputs, structure="feedforward", sign_mode="previous")
     alone = design_variant(inputs, compensator=None)
-    assert series.model is inputs.ident.model and prev.model is inputs.ident.model
+    # the design keeps the best of the ranking's first models (design.procedure
+    # MODEL_FALLBACKS): each variant's model is one of the same identification's
+    ranked = [inputs.ident.model] + [m for _, m in _ranked_models(inputs.ident)]
+    for d in (series, prev):
+        assert any(d.model.terms == m.terms and np.array_equal(d.model.coefficients,
+                                                                m.coefficients)
+                   for m in ranked)
     assert series.sign_mode == "consistent" and prev.sign_mode == "previous"
     assert alone.model is None and not alone.compensated and alone.lead == 0
     assert alone.tf == inputs.plant_tf.tf == prev.tf  # tuned on the plant's TF
