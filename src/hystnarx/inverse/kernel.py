@@ -370,7 +370,7 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
     state[sy] = sign(state[OUTPUT_ROW])
     # output operators: samples before c0 are final (a reference, or the measured output
     # written at its step); from c0 on they follow this step's outputs
-    for c in range(max(c0, 1), W):
+    for c in range(max(c0, 1), W if n_ops else 0):
         dy = state[c * n_rows + OUTPUT_ROW] - state[(c - 1) * n_rows + OUTPUT_ROW]
         for r in range(n_ops):
             row = n_rows - n_ops + r

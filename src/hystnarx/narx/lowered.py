@@ -595,7 +595,7 @@ def narx_step(params, state, u):  # pragma: no cover - compiled
     state[c + sign_input_row(m, 1)] = sign(u)
     acc = model_output(state, R, W, coef, table)  # sample k + 1 = W: factor (row, lag) at W - lag
     shift_in_output(state, c, R, m, acc)
-    dy = acc - state[c - R + OUTPUT_ROW]
+    dy = acc - state[c - R + OUTPUT_ROW] if n_ops else 0.0
     for r in range(n_ops):
         row = R - n_ops + r
         state[c + row] = bouc_wen_step(state[c - R + row], dy, params[o_ops + 2 * r],
