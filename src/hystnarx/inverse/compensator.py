@@ -13,7 +13,16 @@ from .._validation import as_inputs, as_signal, check_scalar
 from ..compiled import CompiledStep
 from ..errors import InputError
 from ..narx.model import PolynomialNARX
-from .kernel import compensate_kernel, initial_state, inverse_step, law_step, lower
+from .kernel import (
+    H_NOPS,
+    compensate_kernel,
+    initial_state,
+    inverse_step,
+    inverse_step_operators,
+    law_step,
+    law_step_operators,
+    lower,
+)
 from .law import derive_inverse
 
 __all__ = ["CompiledInverse", "InverseCompensator", "InverseFlag"]
@@ -290,9 +299,10 @@ class InverseCompensator:
         else:
             ym = 0.0 if y is None else _finite(y, "y")
         if self._n_other == 0 and other_inputs is None:
-            u = inverse_step(self._params, self._state, r, ym)
+            u = self._step_function()(self._params, self._state, r, ym)
         else:
-            u = law_step(self._params, self._state, r, ym, self._others(other_inputs))
+            law = law_step_operators if self._params[H_NOPS] else law_step
+            u = law(self._params, self._state, r, ym, self._others(other_inputs))
         self.last_flag_ = InverseFlag(int(self._state[self._rows * self._width + 1]))
         return float(u)
 
@@ -368,11 +378,15 @@ class InverseCompensator:
                 f"{self.model.n_inputs} inputs (use step(..., other_inputs=...))",
             )
         return CompiledInverse(
-            inverse_step,
+            self._step_function(),
             self._params.copy(),
             self._state.copy(),
             flag_index=self._rows * self._width + 1,
         )
+
+    def _step_function(self):
+        """The compiled step: :func:`inverse_step`, or its variant for output operators."""
+        return inverse_step_operators if self._params[H_NOPS] else inverse_step
 
     def __repr__(self) -> str:
         return (

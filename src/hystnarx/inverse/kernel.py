@@ -38,7 +38,15 @@ from ..narx.lowered import (
 )
 from .law import InverseLaw
 
-__all__ = ["compensate_kernel", "initial_state", "inverse_step", "law_step", "lower"]
+__all__ = [
+    "compensate_kernel",
+    "initial_state",
+    "inverse_step",
+    "inverse_step_operators",
+    "law_step",
+    "law_step_operators",
+    "lower",
+]
 
 # Header of the parameter vector (all float64)
 H_M, H_ROWS, H_W, H_C0, H_NT, H_NF, H_XROW, H_SROW, H_QROW = range(9)
@@ -283,8 +291,38 @@ def _solve_branch(
 
 
 @njit(cache=True)
+def _follow_operators(state, shapes, n_rows, c0, W):  # pragma: no cover - compiled
+    """The output operators' rows (the last ``n_ops`` of ``H``) from sample ``c0`` on.
+
+    Samples before ``c0`` are final (a reference, or the measured output written at its
+    step); from ``c0`` on they follow this step's outputs. ``shapes``: ``(g, h)`` pairs."""
+    n_ops = shapes.shape[0] // 2
+    for c in range(max(c0, 1), W):
+        dy = state[c * n_rows + OUTPUT_ROW] - state[(c - 1) * n_rows + OUTPUT_ROW]
+        for r in range(n_ops):
+            row = n_rows - n_ops + r
+            state[c * n_rows + row] = bouc_wen_step(
+                state[(c - 1) * n_rows + row], dy, shapes[2 * r], shapes[2 * r + 1])
+
+
+@njit(cache=True)
 def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compiled
-    """One sample of the compiled inverse law (any model, any number of inputs)."""
+    """One sample of the compiled inverse law (any model without output operators, any
+    number of inputs)."""
+    return _law_step(params, state, r_next, y_meas, others, False)
+
+
+@njit(cache=True)
+def law_step_operators(params, state, r_next, y_meas, others):  # pragma: no cover
+    """:func:`law_step` for a model with output operators (``bw(y; g, h)``), whose rows
+    follow the output path at every step. A separate function: the operators' code in the
+    one step every other model runs cost it 13 % of its speed."""
+    return _law_step(params, state, r_next, y_meas, others, True)
+
+
+@njit(cache=True, inline="always")
+def _law_step(params, state, r_next, y_meas, others, operators):  # pragma: no cover
+    """The body of :func:`law_step` (``operators`` a constant at each call site)."""
     m = int(params[H_M])
     n_rows = int(params[H_ROWS])
     W = int(params[H_W])
@@ -368,15 +406,8 @@ def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compi
             state[c * n_rows + sdy] = sign(y_c - state[(c - 1) * n_rows + OUTPUT_ROW])
         state[c * n_rows + sy] = sign(y_c)
     state[sy] = sign(state[OUTPUT_ROW])
-    # output operators: samples before c0 are final (a reference, or the measured output
-    # written at its step); from c0 on they follow this step's outputs
-    for c in range(max(c0, 1), W if n_ops else 0):
-        dy = state[c * n_rows + OUTPUT_ROW] - state[(c - 1) * n_rows + OUTPUT_ROW]
-        for r in range(n_ops):
-            row = n_rows - n_ops + r
-            state[c * n_rows + row] = bouc_wen_step(
-                state[(c - 1) * n_rows + row], dy, params[o_ops + 2 * r],
-                params[o_ops + 2 * r + 1])
+    if operators:
+        _follow_operators(state, params[o_ops:o_ops + 2 * n_ops], n_rows, c0, W)
 
     # known part of every term, read at the current sample c0
     for t in range(nt):
@@ -545,10 +576,21 @@ def inverse_step(params, state, r_next, y_meas):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def inverse_step_operators(params, state, r_next, y_meas):  # pragma: no cover - compiled
+    """:func:`inverse_step` for a model with output operators (:func:`law_step_operators`)."""
+    return law_step_operators(params, state, r_next, y_meas, state[:0])
+
+
+@njit(cache=True)
 def compensate_kernel(params, state, r_ahead, y, others, u, flags):  # pragma: no cover
     """:func:`law_step` over whole signals: ``u[k]`` and its status bits ``flags[k]``."""
     n_rows = int(params[H_ROWS])
     W = int(params[H_W])
+    if params[H_NOPS] != 0.0:
+        for k in range(r_ahead.shape[0]):
+            u[k] = law_step_operators(params, state, r_ahead[k], y[k], others[k])
+            flags[k] = int(state[n_rows * W + 1])
+        return
     for k in range(r_ahead.shape[0]):
         u[k] = law_step(params, state, r_ahead[k], y[k], others[k])
         flags[k] = int(state[n_rows * W + 1])
