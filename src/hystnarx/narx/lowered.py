@@ -571,8 +571,23 @@ def narx_step(params, state, u):  # pragma: no cover - compiled
     ``state`` is the flattened history buffer of shape ``(L + 1, n_rows)`` (samples × signal
     rows, the layout of the signal matrix); its last sample is the current one, ``k`` (output
     known, input being applied). A final extra element is 1.0 until the first step: the first
-    input increment counts as 0, as in free-run. Returns ``y_{k+1}``.
+    input increment counts as 0, as in free-run. Returns ``y_{k+1}``. For a model without
+    output operators; :func:`narx_step_operators` otherwise.
     """
+    return _narx_step(params, state, u, False)
+
+
+@njit(cache=True)
+def narx_step_operators(params, state, u):  # pragma: no cover - compiled
+    """:func:`narx_step` for a model with output operators (their rows follow the output).
+
+    A separate function: the operators' code in the one step every other model runs cost
+    it a quarter of its speed."""
+    return _narx_step(params, state, u, True)
+
+
+@njit(cache=True, inline="always")
+def _narx_step(params, state, u, operators):  # pragma: no cover - compiled
     m = int(params[0])
     R = int(params[1])
     L = int(params[2])
@@ -595,9 +610,10 @@ def narx_step(params, state, u):  # pragma: no cover - compiled
     state[c + sign_input_row(m, 1)] = sign(u)
     acc = model_output(state, R, W, coef, table)  # sample k + 1 = W: factor (row, lag) at W - lag
     shift_in_output(state, c, R, m, acc)
-    dy = acc - state[c - R + OUTPUT_ROW] if n_ops else 0.0
-    for r in range(n_ops):
-        row = R - n_ops + r
-        state[c + row] = bouc_wen_step(state[c - R + row], dy, params[o_ops + 2 * r],
-                                       params[o_ops + 2 * r + 1])
+    if operators:
+        dy = acc - state[c - R + OUTPUT_ROW]
+        for r in range(n_ops):
+            row = R - n_ops + r
+            state[c + row] = bouc_wen_step(state[c - R + row], dy, params[o_ops + 2 * r],
+                                           params[o_ops + 2 * r + 1])
     return acc

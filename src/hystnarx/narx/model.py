@@ -29,6 +29,7 @@ from .lowered import (
     free_run_kernel,
     n_step_kernel,
     narx_step,
+    narx_step_operators,
     one_step_noise_kernel,
     pack_model,
     plant_state,
@@ -547,7 +548,8 @@ class NARXPlant(Plant):
     def compiled(self) -> CompiledPlant:
         """Compiled step over a packed copy of the model (see :func:`narx_step`)."""
         state = plant_state(self.model.lowered(), self._hist)
-        return CompiledPlant(narx_step, self._params, state, float(self._hist[-1]))
+        step = narx_step_operators if self.model.has_operators else narx_step
+        return CompiledPlant(step, self._params, state, float(self._hist[-1]))
 
 
 def load_model(path: str | os.PathLike) -> PolynomialNARX:
