@@ -253,3 +253,23 @@ def test_cli_analyze_refuses_an_operator_model_in_one_line(tmp_path, capsys):
     out = capsys.readouterr()
     assert out.out == ""
     assert out.err.count("\n") == 1 and "hysteresis-operator signals" in out.err
+
+
+def test_cli_identify_takes_operator_terms_and_invert_prints_their_law(tmp_path, capsys):
+    """The CLI's ';'-separated --terms list does not split inside bw(...;g,h) (it did)."""
+    from hystnarx.cli import main
+
+    m = PolynomialNARX(BOUNDED, BOUNDED_THETA)
+    u = np.random.default_rng(0).uniform(-1, 1, 3000)
+    data = tmp_path / "d.csv"
+    np.savetxt(data, np.column_stack([u, m.free_run(u)]), delimiter=",", header="u,y",
+               comments="")
+    out = tmp_path / "m.json"
+    assert main(["identify", str(data), "--input", "u", "--output", "y", "--selection",
+                 "none", "--terms", ";".join(BOUNDED), "-o", str(out)]) == 0
+    got = PolynomialNARX.load(out)
+    assert [str(t) for t in got.terms] == BOUNDED
+    np.testing.assert_allclose(got.coefficients, BOUNDED_THETA, rtol=1e-9)
+    capsys.readouterr()
+    assert main(["invert", str(out)]) == 0
+    assert "bw(yref[k];0.5,0.3)" in capsys.readouterr().out

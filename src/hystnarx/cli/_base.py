@@ -194,7 +194,15 @@ def _write_json(path: Path, data: dict[str, Any], option: str = "-o") -> None:
 
 
 def _split_list(text: str, option: str, sep: str = ",") -> list[str]:
-    items = [s.strip() for s in text.split(sep)]
+    """Items of a ``sep``-separated list; a ``sep`` inside parentheses does not split
+    (``y[k-1];bw(y[k-1];0.5,0.3)`` is two terms)."""
+    items, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        depth += (ch == "(") - (ch == ")")
+        if ch == sep and depth == 0:
+            items.append(text[start:i].strip())
+            start = i + 1
+    items.append(text[start:].strip())
     if not text.strip() or any(not s for s in items):
         raise InputError(option, f"must be a {sep!r}-separated list without empty items, "
                                  f"got {text!r}")
