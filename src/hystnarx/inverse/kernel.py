@@ -27,7 +27,7 @@ from ..narx.lowered import (
     OUTPUT_ROW,
     SignalLayout,
     TermTable,
-    bouc_wen_step,
+    follow_operators,
     input_row,
     pack_terms,
     sign,
@@ -291,21 +291,6 @@ def _solve_branch(
 
 
 @njit(cache=True)
-def _follow_operators(state, shapes, n_rows, c0, W):  # pragma: no cover - compiled
-    """The output operators' rows (the last ``n_ops`` of ``H``) from sample ``c0`` on.
-
-    Samples before ``c0`` are final (a reference, or the measured output written at its
-    step); from ``c0`` on they follow this step's outputs. ``shapes``: ``(g, h)`` pairs."""
-    n_ops = shapes.shape[0] // 2
-    for c in range(max(c0, 1), W):
-        dy = state[c * n_rows + OUTPUT_ROW] - state[(c - 1) * n_rows + OUTPUT_ROW]
-        for r in range(n_ops):
-            row = n_rows - n_ops + r
-            state[c * n_rows + row] = bouc_wen_step(
-                state[(c - 1) * n_rows + row], dy, shapes[2 * r], shapes[2 * r + 1])
-
-
-@njit(cache=True)
 def law_step(params, state, r_next, y_meas, others):  # pragma: no cover - compiled
     """One sample of the compiled inverse law (any model without output operators, any
     number of inputs)."""
@@ -407,7 +392,9 @@ def _law_step(params, state, r_next, y_meas, others, operators):  # pragma: no c
         state[c * n_rows + sy] = sign(y_c)
     state[sy] = sign(state[OUTPUT_ROW])
     if operators:
-        _follow_operators(state, params[o_ops:o_ops + 2 * n_ops], n_rows, c0, W)
+        # samples before c0 are final (a reference, or the measured output written at its
+        # step); from c0 on the operators follow this step's outputs
+        follow_operators(state, params[o_ops:o_ops + 2 * n_ops], n_rows, max(c0, 1), W)
 
     # known part of every term, read at the current sample c0
     for t in range(nt):

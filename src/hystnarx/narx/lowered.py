@@ -394,6 +394,21 @@ def update_operators(S, k, y, shapes):  # pragma: no cover - compiled
         S[k, r0 + r] = bouc_wen_step(S[k - 1, r0 + r], dy, shapes[r, 0], shapes[r, 1])
 
 
+@njit(cache=True)
+def follow_operators(state, shapes, n_rows, first, stop):  # pragma: no cover - compiled
+    """The operator rows (the last ``len(shapes) // 2`` rows) of samples ``first … stop-1``
+    of a flat window (samples × ``n_rows``), each from the sample before it and the output
+    increment. ``shapes``: packed ``(g, h)`` pairs. The step of the fixed-window kernels (the
+    plant step, the inverse law); :func:`update_operators` is the signal matrix's."""
+    n_ops = shapes.shape[0] // 2
+    for c in range(first, stop):
+        dy = state[c * n_rows + OUTPUT_ROW] - state[(c - 1) * n_rows + OUTPUT_ROW]
+        for r in range(n_ops):
+            row = n_rows - n_ops + r
+            state[c * n_rows + row] = bouc_wen_step(
+                state[(c - 1) * n_rows + row], dy, shapes[2 * r], shapes[2 * r + 1])
+
+
 # ------------------------------------------------------------------------ signal matrix
 
 
@@ -611,9 +626,5 @@ def _narx_step(params, state, u, operators):  # pragma: no cover - compiled
     acc = model_output(state, R, W, coef, table)  # sample k + 1 = W: factor (row, lag) at W - lag
     shift_in_output(state, c, R, m, acc)
     if operators:
-        dy = acc - state[c - R + OUTPUT_ROW]
-        for r in range(n_ops):
-            row = R - n_ops + r
-            state[c + row] = bouc_wen_step(state[c - R + row], dy, params[o_ops + 2 * r],
-                                           params[o_ops + 2 * r + 1])
+        follow_operators(state, params[o_ops:o_ops + 2 * n_ops], R, W - 1, W)
     return acc
