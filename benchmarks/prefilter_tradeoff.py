@@ -43,6 +43,7 @@ from control_zoo import (
 from hystnarx.control.loopquality import step_quality
 from hystnarx.control.tuning import fopdt_approximation
 from hystnarx.design import design_variant, prepare_design
+from hystnarx.design.procedure import TUNE_LEVELS, VERIFY_LEVELS, selection_steps_overshoot
 from hystnarx.errors import DivergenceError
 from hystnarx.plants import make_plant
 
@@ -50,11 +51,24 @@ from hystnarx.plants import make_plant
 #: the design's first rate limit (the plant's slew fraction) and absolute accelerations
 #: relative to the curvature of the half-bandwidth sine (1 passes it just whole)
 RATE_FACTORS = (1.0, 1 / 16, 1 / 64)
-ACCEL_FACTORS = (2.0, 1.5, 1.25, 1.0, 0.5)
+ACCEL_FACTORS = (4.0, 2.0, 1.5, 1.25, 1.0, 0.5)
 
 
 def _rms(e: np.ndarray) -> float:
     return float(np.sqrt(np.mean(e * e)))
+
+
+def _design_steps(runner, gains, hold: int) -> dict:
+    """Worst overshoot (%) on the design's own steps: its tuning steps (20-80 % of the
+    range, what its goal is judged on) and its selection steps (6-12 %, from rest)."""
+    try:
+        _, q = runner.steps(gains, TUNE_LEVELS, hold)
+        tuning = max(s.overshoot_pct for s in q) if q else math.inf
+        small = selection_steps_overshoot(runner, gains, hold)
+    except DivergenceError:
+        return {"tuning_steps_overshoot_pct": math.inf, "small_steps_overshoot_pct": math.inf}
+    return {"tuning_steps_overshoot_pct": float(tuning),
+            "small_steps_overshoot_pct": float(small)}
 
 
 def _evaluate(runner, gains, steps, sines, fs: float) -> dict:
@@ -108,9 +122,11 @@ def main(argv: list[str] | None = None) -> int:
     grid += [(f"accel {f:g}× sine curvature", first_rate, f * curvature)
              for f in ACCEL_FACTORS]
     rows = []
+    hold = design.verification.step_run.y.shape[0] // (len(VERIFY_LEVELS) + 1)
     for label, rate, accel in grid:
         run.max_step, run.max_accel = rate, accel
         row = _evaluate(run, design.gains, steps, sines, fs)
+        row.update(_design_steps(run, design.gains, hold))
         row.update(prefilter=label, rate=rate, accel=accel,
                    ratio_vs_pid=baseline["rmse"][half] / row["rmse"][half])
         rows.append(row)
@@ -128,12 +144,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"plant TF's FOPDT time constant {tau:.3g} samples (the design tries acceleration "
           "limits only above 1 sample); half-bandwidth sine curvature "
           f"{curvature:.3g} per sample²")
+    print("overshoot %: on the zoo's steps (worst step), on the design's tuning steps and on "
+          "its small selection steps from rest")
     print(f"{'prefilter':<28} {'rate':>9} {'accel':>9} {'overshoot %':>11} {'worst step':>13} "
+          f"{'tuning %':>9} {'small %':>8} "
           + " ".join(f"{k:>12}" for k in sines) + f" {'ratio 0.5bw':>11}")
     for r in rows:
         ws = "-" if r["worst_step"] is None else "{:.2f}→{:.2f}".format(*r["worst_step"])
         print(f"{r['prefilter']:<28} {r['rate']:>9.3g} {r['accel']:>9.3g} "
               f"{r['overshoot_pct']:>11.2f} {ws:>13} "
+              f"{r['tuning_steps_overshoot_pct']:>9.2f} {r['small_steps_overshoot_pct']:>8.2f} "
               + " ".join(f"{r['rmse'][k]:>12.4g}" for k in sines)
               + f" {r['ratio_vs_pid']:>11.3g}")
     return 0

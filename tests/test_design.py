@@ -1,6 +1,7 @@
 """design_loop, the loop-quality figures, Python plants (slow path) and `hystnarx design`."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -151,6 +152,27 @@ def test_design_loop_is_deterministic(dev_design):
     again = design_loop(plant, seed=0, identification_s=10.0, compare_uncompensated=False)
     assert again.gains == dev_design.gains
     assert again.verification.sine_rmse == dev_design.verification.sine_rmse
+
+
+def test_selection_steps_overshoot_is_what_the_model_choice_scores(dev_design):
+    from hystnarx.design import procedure
+
+    d = dev_design
+    loop = d.runner
+    hold = d.verification.step_run.y.shape[0] // (len(procedure.VERIFY_LEVELS) + 1)
+    got = procedure.selection_steps_overshoot(loop, d.gains, hold)
+    assert math.isfinite(got) and got >= 0.0
+    assert procedure._selection_score(d, 0.0)[0] == got
+    # the steps start from the plant at rest, after the pre-roll, and last `hold` each
+    pre = round(procedure.PREROLL_S * d.fs)
+    y0 = float(loop.plant.reset())
+    span = loop.y_hi - loop.y_lo
+    levels = [loop.y_lo + f * span for f in procedure.SELECTION_LEVELS]
+    r = np.concatenate([np.full(pre, y0)] + [np.full(hold, v) for v in levels])
+    res = loop.run(r, d.gains)
+    first = step_quality(res.y[pre:pre + hold], res.u[pre:pre + hold], level=levels[0],
+                         fs=d.fs, y_initial=y0).overshoot_pct
+    assert first <= got
 
 
 @pytest.fixture(scope="module")

@@ -27,3 +27,13 @@ def test_prefilter_tradeoff_on_the_bouc_wen_actuator():
     assert math.isfinite(res["fopdt_time_constant_samples"])
     for r in rows.values():
         assert set(r["rmse"]) == {"sine_0.125bw", "sine_0.25bw", "sine_0.5bw"}
+        assert math.isfinite(r["tuning_steps_overshoot_pct"])
+    # the conflict benchmarks/README.md states: no acceleration limit both passes the
+    # half-bandwidth sine (≥ 3×) and keeps the design's small steps within 5 %, while the
+    # tuning steps pass all of them
+    accel = [r for r in rows.values() if r["prefilter"].startswith("accel")]
+    assert accel and all(r["tuning_steps_overshoot_pct"] <= 4.0 for r in accel)
+    assert not any(r["ratio_vs_pid"] >= 3.0 and r["small_steps_overshoot_pct"] <= 5.0
+                   for r in accel)
+    assert any(r["ratio_vs_pid"] >= 3.0 for r in accel)
+    assert any(r["small_steps_overshoot_pct"] <= 5.0 for r in accel)

@@ -843,6 +843,29 @@ SELECTION_SINES_HZ = (1.25, 3.0)
 SELECTION_LEVELS = (0.58, 0.52, 0.57, 0.45, 0.51)
 
 
+def selection_steps_overshoot(loop: _Loop, gains: PIDGains, hold: int) -> float:
+    """Worst overshoot (%) of ``loop`` with ``gains`` on the selection steps
+    (``SELECTION_LEVELS``, 6-12 % of the output range, from the plant at rest after
+    ``PREROLL_S``), each held ``hold`` samples.
+
+    Raises
+    ------
+    DivergenceError
+        The loop diverged.
+    """
+    fs = loop.fs
+    span = loop.y_hi - loop.y_lo
+    pre = round(PREROLL_S * fs)
+    y0 = float(loop.plant.reset())
+    targets = [loop.y_lo + f * span for f in SELECTION_LEVELS]
+    r = np.concatenate([np.full(pre, y0)] + [np.full(hold, t) for t in targets])
+    res = loop.run(r, gains)
+    return float(max(step_quality(res.y[pre + i * hold:pre + (i + 1) * hold],
+                                  res.u[pre + i * hold:pre + (i + 1) * hold], level=t,
+                                  fs=fs, y_initial=p).overshoot_pct
+                     for i, (t, p) in enumerate(zip(targets, [y0, *targets[:-1]]))))
+
+
 def _selection_score(design: LoopDesign, max_overshoot: float) -> tuple[float, float]:
     """``(max(worst overshoot on the selection steps, max_overshoot), worst RMSE on the
     selection sines)``, compared in that order: among loops within the overshoot bound the
@@ -850,19 +873,11 @@ def _selection_score(design: LoopDesign, max_overshoot: float) -> tuple[float, f
     diverges). Steps and sines last as long as the verification's."""
     loop = design.runner
     fs = loop.fs
-    span = loop.y_hi - loop.y_lo
     pre = round(PREROLL_S * fs)
     gains = design.tuning.gains
     hold = design.verification.step_run.y.shape[0] // (len(VERIFY_LEVELS) + 1)
-    y0 = float(loop.plant.reset())
-    targets = [loop.y_lo + f * span for f in SELECTION_LEVELS]
-    r = np.concatenate([np.full(pre, y0)] + [np.full(hold, t) for t in targets])
     try:
-        res = loop.run(r, gains)
-        worst_ov = max(step_quality(res.y[pre + i * hold:pre + (i + 1) * hold],
-                                    res.u[pre + i * hold:pre + (i + 1) * hold], level=t,
-                                    fs=fs, y_initial=p).overshoot_pct
-                       for i, (t, p) in enumerate(zip(targets, [y0, *targets[:-1]])))
+        worst_ov = selection_steps_overshoot(loop, gains, hold)
         worst_rmse = 0.0
         for hz in SELECTION_SINES_HZ:
             ref, _ = _sine_reference(loop, hz, round(3.0 * fs / hz))
