@@ -29,7 +29,10 @@ metrics per cell
     steady-state error (% of the step), ripple (% of the step) and the mean control effort
     (total variation of ``u`` per second; :func:`hystnarx.control.loopquality.step_quality`),
     the share of samples at an actuator limit, and the wall time of identification + design
-    (the shared stages a method needs plus its own).
+    (the shared stages a method needs plus its own); in the JSON also the worst overshoot
+    on the design's own small steps from rest (``design_small_steps_overshoot_pct``,
+    ``procedure.SELECTION_LEVELS``: what the design's warnings quote), which the targets
+    table quotes where the overshoot target is missed.
 
 Targets (issue "A control benchmark across hysteretic plants"): on every plant the best
 NARX-inverse structure (by RMSE on the half-bandwidth sine) reduces that RMSE ≥ 3× against
@@ -67,6 +70,7 @@ from hystnarx.baselines import identify_pi_baseline
 from hystnarx.control.loopquality import step_quality
 from hystnarx.control.pid import controller_tf
 from hystnarx.design import design_variant, prepare_design
+from hystnarx.design.procedure import VERIFY_LEVELS, selection_steps_overshoot
 from hystnarx.errors import DivergenceError, HystnarxError
 from hystnarx.execution import run_tasks
 from hystnarx.plants import make_plant
@@ -251,6 +255,7 @@ def evaluate_plant(inputs, name: str, methods, index: int) -> dict:
             "kp": d.gains.kp, "ki": d.gains.ki,
             "reference_rate": _num(d.tuning.reference_rate),
             "tuning_target_met": bool(d.tuning.target_met),
+            "design_small_steps_overshoot_pct": _num(_design_small_steps(d)),
         })
         rows[method] = row
     return {"plant": name, "fs": fs, "input_range": [lo, hi],
@@ -259,6 +264,19 @@ def evaluate_plant(inputs, name: str, methods, index: int) -> dict:
             "narx_model": None if inputs.ident is None else str(inputs.ident.model.terms),
             "pi_note": pi_note, "pi_fit_s": pi_fit_s, "shared_timings_s": shared_t,
             "methods": rows}
+
+
+def _design_small_steps(design) -> float:
+    """Worst overshoot (%) of the designed loop on the design's own small steps from rest
+    (``procedure.SELECTION_LEVELS``, 6-12 % of the range; what its warnings quote)."""
+    run = design.verification.step_run
+    if run is None:
+        return math.inf
+    hold = run.y.shape[0] // (len(VERIFY_LEVELS) + 1)
+    try:
+        return selection_steps_overshoot(design.runner, design.gains, hold)
+    except DivergenceError:
+        return math.inf
 
 
 def paper_task(shared, config, seed) -> dict:
@@ -307,6 +325,10 @@ def targets(row: dict) -> dict:
     ov = b.get("overshoot_pct", math.inf)
     notes.append(f"{'met' if ov <= TARGET_OVERSHOOT_PCT else 'MISSED'}: step overshoot "
                  f"{ov:.1f} % (target ≤ {TARGET_OVERSHOOT_PCT:g} %)")
+    small = b.get("design_small_steps_overshoot_pct")
+    if small is not None and max(ov, small) > TARGET_OVERSHOOT_PCT:
+        notes.append(f"information: on the design's own small steps from rest (6–12 % of the "
+                     f"range) this loop overshoots {small:.1f} %")
     ok = not b["nan"] and b.get("u_within_limits", False)
     notes.append(f"{'met' if ok else 'MISSED'}: no NaN, actuator within its limits")
     if "pi-ff" in m and "rmse" in m["pi-ff"]:

@@ -35,6 +35,8 @@ def test_quick_run_prints_the_json_keys(capsys, tmp_path):
         assert all(v is not None and math.isfinite(v) for v in cell["rmse"].values())
         assert cell["u_within_limits"] and not cell["nan"]
         assert cell["design_wall_s"] > 0
+        small = cell["design_small_steps_overshoot_pct"]
+        assert small is not None and small >= 0.0
     # the targets are stated in words, met or not
     assert any(n.startswith(("met", "MISSED")) for n in row["targets"]["notes"])
     # on a backlash the inverse beats the PID alone by far at half its bandwidth (an
@@ -77,3 +79,22 @@ def test_best_structure_within_the_overshoot_target():
     assert any(n.startswith("information: the best structure") for n in t["notes"])
     row["methods"]["narx-series-consistent"]["overshoot_pct"] = 6.0
     assert bench.best_narx_within_overshoot(row) is None
+
+
+def test_targets_quote_the_designs_own_small_steps_only_where_overshoot_matters():
+    bench = _bench_module()
+
+    def cell(rmse, overshoot, small):
+        return {"rmse": {"sine_0.5bw": rmse}, "overshoot_pct": overshoot, "nan": False,
+                "u_within_limits": True, "design_small_steps_overshoot_pct": small}
+
+    def quoted(overshoot, small):
+        row = {"plant": "x", "methods": {"pid": cell(1.0, 0.0, 0.0),
+                                         "narx-ff-consistent": cell(0.1, overshoot, small)}}
+        notes = [n for n in bench.targets(row)["notes"] if "own small steps" in n]
+        return notes[0] if notes else None
+
+    assert quoted(2.0, 3.0) is None  # both within the target: nothing to say
+    assert "12.5 %" in quoted(2.0, 12.5)  # the design's steps see what the zoo's do not
+    assert "3.0 %" in quoted(8.0, 3.0)  # the zoo's steps miss; the design's did not warn
+    assert quoted(8.0, None) is None  # not measured (a diverged loop)
