@@ -17,7 +17,7 @@ methods
     ``narx-ff-previous``: (c) the NARX inverse (eq. 16) of the model of
     :func:`hystnarx.inverse.identify_for_compensation`, both sign modes, both structures.
 references (not used by the design; the step levels are drawn with seed ``SEED`` + plant
-    index, the design's excitations use seeds 1–5)
+    index, the design's excitations use seeds 1–6)
     ``steps``: 0.15 → 0.85 of the reachable output range, then eight levels inside it
     alternating in direction (inner-loop reversals), 2 s each; sines ``mid + 0.35 span
     sin(2π f t)`` at 1/8, 1/4 and 1/2 of the PID alone's closed-loop bandwidth (−3 dB of

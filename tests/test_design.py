@@ -403,7 +403,7 @@ def test_design_keeps_the_ranked_model_that_meets_the_goal_and_tracks_best(
                                                                    (4, "rank 4"))])
     monkeypatch.setattr(dataclasses, "replace",
                         lambda d, **kw: SimpleNamespace(**{**vars(d), **kw}))
-    inputs = SimpleNamespace(ident=SimpleNamespace(model=models["best"]))
+    inputs = SimpleNamespace(ident=SimpleNamespace(model=models["best"]), wide_ident=None)
     kw = {"goal": "no-overshoot", "sign_mode": "consistent", "max_overshoot": 5.0}
     d = procedure._narx_design(inputs, kw)
     assert d.name == expected
@@ -421,6 +421,48 @@ def test_design_keeps_the_ranked_model_that_meets_the_goal_and_tracks_best(
     else:
         assert procedure._narx_design(inputs, {**kw, "goal": "phase-margin"}).name == "best"
     assert calls == ["best"]
+
+
+@pytest.mark.parametrize("wide_score, expected", [((5.0, 0.5), "wide best"),
+                                                    ((5.0, 2.0), "best"),
+                                                    ((7.0, 0.1), "best")])
+def test_the_wide_band_records_models_compete_with_the_firsts(monkeypatch, wide_score,
+                                                             expected):
+    import dataclasses
+    from types import SimpleNamespace
+
+    from hystnarx.design import procedure
+
+    first = {n: SimpleNamespace(label=n) for n in ("best", "rank 2")}
+    wide = {n: SimpleNamespace(label=n) for n in ("wide best", "wide rank 2")}
+    scores = {"best": (5.0, 1.0), "rank 2": (5.0, 3.0), "wide best": wide_score,
+              "wide rank 2": (9.0, 9.0)}
+    calls = []
+
+    def design_on(inputs, make, model, source, kw):
+        calls.append((model.label, source))
+        return _fake_design(True, name=model.label, score=scores[model.label])
+
+    ident = SimpleNamespace(model=first["best"], ranked=[(2, first["rank 2"])])
+    wide_ident = SimpleNamespace(model=wide["wide best"], ranked=[(2, wide["wide rank 2"])])
+    monkeypatch.setattr(procedure, "_design_on", design_on)
+    monkeypatch.setattr(procedure, "_selection_score", lambda d, bound: d.score)
+    monkeypatch.setattr(procedure, "_ident_source", lambda ident: "test")
+    monkeypatch.setattr(procedure, "_ranked_models", lambda ident: ident.ranked)
+    monkeypatch.setattr(dataclasses, "replace",
+                        lambda d, **kw: SimpleNamespace(**{**vars(d), **kw}))
+    inputs = SimpleNamespace(ident=ident, wide_ident=wide_ident)
+    kw = {"goal": "no-overshoot", "sign_mode": "consistent", "max_overshoot": 5.0}
+    d = procedure._narx_design(inputs, kw)
+    assert d.name == expected
+    assert [c[0] for c in calls] == ["best", "rank 2", "wide best", "wide rank 2"]
+    assert all("wide-band record" in src for label, src in calls if label.startswith("wide"))
+    assert any("wide-band record" in w for w in d.warnings) == (expected == "wide best")
+    # without a wide-band record the first record's models alone compete
+    calls.clear()
+    inputs.wide_ident = None
+    assert procedure._narx_design(inputs, kw).name == "best"
+    assert [c[0] for c in calls] == ["best", "rank 2"]
 
 
 def test_the_design_chooses_on_other_references_than_it_reports():
@@ -444,7 +486,8 @@ def test_design_raises_the_best_models_error_when_no_model_can_be_tuned(monkeypa
     monkeypatch.setattr(procedure, "_design_on", design_on)
     monkeypatch.setattr(procedure, "_ident_source", lambda ident: "test")
     monkeypatch.setattr(procedure, "_ranked_models", lambda ident: [(2, "second")])
-    inputs = SimpleNamespace(ident=SimpleNamespace(model="first"))
+    inputs = SimpleNamespace(ident=SimpleNamespace(model="first"),
+                             wide_ident=SimpleNamespace(model="wide"))
     with pytest.raises(NotInvertibleError, match="model first"):
         procedure._narx_design(inputs, {"goal": "no-overshoot", "sign_mode": "consistent"})
 

@@ -198,7 +198,36 @@ def test_tuner_takes_the_least_restrictive_prefilter_that_meets_the_goal(case):
     assert (rec.reference_rate, rec.reference_accel) == expected
     assert (loop.max_step, loop.max_accel) == expected  # the loop runs what was chosen
     assert all(len(t) == 4 for t in rec.trials)
-    assert rec.trials[-1][1:] == (expected[0], 1.0, expected[1])
+    assert (expected[0], 1.0, expected[1]) in [t[1:] for t in rec.trials]
+
+
+@pytest.mark.parametrize("lag, expected", [(1.0, (0.5, 0.0625)), (2.0, (0.5, 0.0625)),
+                                           (math.inf, (0.125, math.inf))])
+def test_after_the_rate_trials_acceleration_limits_round_the_ramp(monkeypatch, lag,
+                                                                    expected):
+    """A plant faster than a sample (no first acceleration trials): the rate trials meet the
+    goal at 0.125; acceleration limits from that rate reached in ``lag`` samples then meet
+    it at or below 0.0625, and of those the one that tracks the selection sines best is
+    kept (here the largest: the sines' RMSE falls as the limit rises)."""
+    from hystnarx.control import TransferFunction
+
+    tf = TransferFunction([1.0], [0.5, 1.0], delay=1.0, time_unit="samples")
+    loop = _PrefilterLoop(lambda rate, acc: 1.0 if rate <= 0.125 or acc <= 0.0625 else 10.0)
+    monkeypatch.setattr(procedure, "_selection_sines_rmse", lambda lp, gains: (
+        10.0 if not math.isfinite(lp.max_accel) else 1.0 - lp.max_accel))
+    rec, _ = procedure._tune(loop, tf, "no-overshoot", 60.0, None, 5.0, None, math.inf, lag)
+    assert rec.target_met
+    assert rec.reference_rate == expected[0]
+    assert rec.reference_accel == pytest.approx(expected[1], rel=1e-12) \
+        if math.isfinite(expected[1]) else rec.reference_accel == math.inf
+    accels = sorted({t[3] for t in rec.trials if math.isfinite(t[3])}, reverse=True)
+    if math.isfinite(lag):
+        # the rounding trials: from 0.125 / lag down by 1/√2, seven of them
+        assert accels[0] == pytest.approx(0.125 / lag)
+        assert len(accels) == procedure.ROUNDING_TRIALS
+        assert np.allclose(np.diff(np.log(accels)), np.log(procedure.ROUNDING_FACTOR))
+    else:
+        assert accels == []  # no lag known: no rounding trials
 
 
 

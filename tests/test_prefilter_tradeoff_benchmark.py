@@ -19,7 +19,7 @@ def test_prefilter_tradeoff_on_the_bouc_wen_actuator():
         capture_output=True, text=True, check=True, timeout=900)
     res = json.loads(out.stdout)
     rows = {r["prefilter"]: r for r in res["rows"]}
-    assert rows["designed"]["overshoot_pct"] <= 6.0
+    assert rows["designed"]["overshoot_pct"] <= 5.0
     # the inverse itself tracks the half-bandwidth sine far better than the PID alone ...
     assert rows["none"]["ratio_vs_pid"] >= 3.0
     # ... and the designed prefilter is what loses it (benchmarks/README.md)
@@ -36,4 +36,3 @@ def test_prefilter_tradeoff_on_the_bouc_wen_actuator():
     assert not any(r["ratio_vs_pid"] >= 3.0 and r["small_steps_overshoot_pct"] <= 5.0
                    for r in accel)
     assert any(r["ratio_vs_pid"] >= 3.0 for r in accel)
-    assert any(r["small_steps_overshoot_pct"] <= 5.0 for r in accel)

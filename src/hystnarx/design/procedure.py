@@ -6,7 +6,9 @@ Stages (each recorded in the returned :class:`~hystnarx.design.result.LoopDesign
    range, :func:`~hystnarx.signals.filtered_noise`, cut-off ``fs/100``) — or the recorded
    data.
 2. **Identification for compensation**
-   (:func:`~hystnarx.inverse.identify_for_compensation`) and the analytical
+   (:func:`~hystnarx.inverse.identify_for_compensation`), on that record and on a second one
+   excited up to ``fs/10`` (:func:`_wide_band_identification`; a plant only), and the
+   analytical
    **inverse** (eq. 16, :class:`~hystnarx.inverse.InverseCompensator`, sign mode
    ``sign_mode``, with direction memory over input increments below one 16-bit step,
    ``dead_band="auto"``: a held input otherwise has ``sign(Δx) = 0`` and the next small
@@ -44,7 +46,10 @@ Stages (each recorded in the returned :class:`~hystnarx.design.result.LoopDesign
    sample) up to 6 trials (``ACCEL_TRIALS``) that halve an acceleration limit, starting from
    that rate reached in one time constant ``τ`` (a step becomes an S-shaped move, while a
    smooth reference inside the limits passes whole); then up to 12 trials
-   (``TUNE_TRIALS``) that halve the rate. If
+   (``TUNE_TRIALS``) that halve the rate; when those met the goal at a rate ``R``, 7 trials
+   (``ROUNDING_TRIALS``) of acceleration limits from ``R`` reached in ``max(τ, 1)``
+   samples, each ``1/√2`` of the one before (:func:`_either_prefilter`). Of the
+   prefilters that meet the goal the one that tracks the selection sines best is kept. If
    none meets the goal, the one without a limit cycle and with
    the least overshoot is kept; on a plant with a band of outputs it cannot hold (below), one more
    step past the first that meets it, of the kind that got there, is kept if it meets the
@@ -126,6 +131,12 @@ RIPPLE_LIMIT_PCT = 1.0
 TUNE_TRIALS = 12
 #: Trials before those (compensated loops) with the prefilter's acceleration as the lever.
 ACCEL_TRIALS = 6
+#: Acceleration limits tried after the rate trials met the goal (:func:`_either_prefilter`),
+#: each this factor of the one before: finer than halving, as the window of limits that
+#: meet the goal and still pass smooth references may be narrow.
+ROUNDING_FACTOR = 1.0 / math.sqrt(2.0)
+#: How many (from the rate that met the goal reached in one lag, to an eighth of it).
+ROUNDING_TRIALS = 7
 SINE_AMPLITUDE = 0.35
 SINE_HZ = 2.0
 PREROLL_S = 0.5
@@ -186,12 +197,37 @@ def _resolve(plant_or_data: Any, fs, u_min, u_max):
     return plant, data, fs, u_min, u_max
 
 
-def _excite(plant: Plant, lo: float, hi: float, fs: float, seconds: float, seed: int):
+#: The identification excitation's cut-off is the sample rate over this.
+EXCITATION_BAND_DIVISOR = 100.0
+#: The wide-band identification record's (:func:`prepare_design`).
+WIDE_BAND_DIVISOR = 10.0
+
+
+def _excite(plant: Plant, lo: float, hi: float, fs: float, seconds: float, seed: int,
+            divisor: float = EXCITATION_BAND_DIVISOR):
     n = round(seconds * fs)
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    u = np.clip(mid + filtered_noise(n, fs=fs, cutoff=fs / 100.0, rms=half / 2.5, seed=seed),
+    u = np.clip(mid + filtered_noise(n, fs=fs, cutoff=fs / divisor, rms=half / 2.5, seed=seed),
                 lo, hi)
     return u, plant.simulate(u)
+
+
+def _wide_band_identification(plant, lo, hi, fs, seconds, seed, n_workers):
+    """Identification for compensation on a second record, excited up to
+    ``fs / WIDE_BAND_DIVISOR``; ``None`` when no model qualifies.
+
+    The first record's band (``fs/100``) leaves out the dynamics of a fast or lightly damped
+    plant and has few small reversals; a model of it can ring or overshoot when its inverse
+    is driven faster than that (on the Bouc–Wen actuator, resonant at 121 Hz, a fast
+    acceleration-limited step overshoots the small selection steps by 41 %). Its models
+    compete with the first record's in the design (:func:`_candidates`); neither record's
+    is preferred."""
+    u, y = _excite(plant, lo, hi, fs, seconds, seed * 1000 + 6, divisor=WIDE_BAND_DIVISOR)
+    try:
+        return identify_for_compensation(u, y, input_range=(lo, hi), seed=seed,
+                                         n_workers=n_workers)
+    except HystnarxError:
+        return None
 
 
 def _sweep(plant, lo: float, hi: float, fs: float, period: float) -> np.ndarray:
@@ -492,9 +528,81 @@ def _search(loop: _Loop, tf, theta: float, lever: str, n_trials: int, band,
     return best, last
 
 
+def _either_prefilter(first, search, meets, sine_rmse, rounding_trials, accel0: float,
+                      rate0: float, lag: float, band):
+    """The prefilter when the rate limit alone (``first``) missed the goal.
+
+    1. The acceleration limit from ``accel0`` (halved), at the starting rate;
+    2. the rate halved, the acceleration unlimited;
+    3. when 2 met the goal at a rate ``R``: ``ROUNDING_TRIALS`` acceleration limits from
+       ``R`` reached in ``lag`` samples (the plant's FOPDT time constant, at least one
+       sample), each ``ROUNDING_FACTOR`` of the one before, at the starting rate and 2's
+       τ_c (:func:`_rounding`). On a plant faster than a sample (no trials 1) this is where
+       the limit binds: a ramp at ``R`` met the goal, and the S-shaped move rounds its
+       corners so that smooth references pass whole.
+
+    Of those that meet the goal, the one that tracks the selection sines best
+    (``sine_rmse``; in the order 1, 3, 2 on a tie); when none does, the one without a limit
+    cycle and with the least overshoot. The acceleration limit passes smooth references
+    whole but may meet the goal only with a slower PI; the rate limit keeps the PI and slows
+    every reference. No acceleration trials on a plant with a band of outputs it cannot
+    hold: a step across the band jumps between branches at the fold however smooth the
+    reference (on the circuit the acceleration limit met the goal at one seed of five, and
+    that loop overshot 5.4 % on a step from rest)."""
+    found = [first]
+    if math.isfinite(accel0) and band is None:
+        found.append(search("accel", ACCEL_TRIALS, accel0))
+    rounded: list = []
+    if math.isfinite(rate0):
+        rated = search("rate", TUNE_TRIALS, np.inf)
+        if band is None and math.isfinite(lag) and meets(rated[0]) and rated[0][3] < rate0:
+            rounded = [(c, "accel") for c in rounding_trials(rate0, rated[0][3] / lag,
+                                                             rated[0][1])]
+        found.append(rated)
+    met = [f for f in found[1:-1] if meets(f[0])] + rounded + [
+        f for f in found[-1:] if meets(f[0])]
+    if met:
+        return min(met, key=lambda f: sine_rmse(f[0])) if len(met) > 1 else met[0]
+    return min(found, key=lambda f: (f[0][4], f[0][2]))
+
+
+def _rounding(loop: _Loop, tf, theta: float, rate: float, accel: float, tc: float, band,
+              max_overshoot: float, trials: list, seen: dict) -> list:
+    """Trials at τ_c ``tc`` and rate limit ``rate`` with the acceleration limit from
+    ``accel`` down by ``ROUNDING_FACTOR`` (``ROUNDING_TRIALS`` of them): those that meet the
+    goal, each ``(gains, τ_c, overshoot, rate, cycles, acceleration)``."""
+    gains = simc(tf, controller="PI", tau_c=tc)
+    loop.max_step = rate
+    out = []
+    for i in range(ROUNDING_TRIALS):
+        loop.max_accel = accel * ROUNDING_FACTOR**i
+        key = (tc, loop.max_step, loop.max_accel)
+        if key not in seen:
+            hold = _hold(tc + theta, loop.fs, loop.ramp_samples())
+            seen[key] = _trial(loop, gains, TUNE_LEVELS, hold, band)
+            trials.append(_record(tc, loop, seen[key][0]))
+        worst, cycles = seen[key]
+        if _meets_goal(worst, cycles, max_overshoot):
+            out.append((gains, tc, worst, loop.max_step, cycles, loop.max_accel))
+    return out
+
+
+def _prefilter_sine_rmse(loop: _Loop, trial) -> float:
+    """:func:`_selection_sines_rmse` of the loop with ``trial``'s gains and prefilter."""
+    gains, _, _, rate, _, accel = trial
+    kept = loop.max_step, loop.max_accel
+    loop.max_step, loop.max_accel = rate, accel
+    try:
+        return _selection_sines_rmse(loop, gains)
+    except DivergenceError:
+        return math.inf
+    finally:
+        loop.max_step, loop.max_accel = kept
+
+
 def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
           max_overshoot: float, band: tuple[float, float] | None = None,
-          accel0: float = np.inf) -> tuple[TuningRecord, float]:
+          accel0: float = np.inf, lag: float = np.inf) -> tuple[TuningRecord, float]:
     """Gains for the goal; returns the record and the closed-loop time constant (samples)."""
     if goal == "phase-margin":
         gains, info = tune_pid(tf, controller="PI", phase_margin=phase_margin)
@@ -526,17 +634,12 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
 
     # the least restrictive prefilter first: the rate limit alone, at the fastest τ_c
     best, last = search("rate", 1 if math.isfinite(rate0) else TUNE_TRIALS, np.inf)
-    if not meets(best) and math.isfinite(accel0) and band is None:
-        # compensated loops: the acceleration limit rounds the prefilter's corners and
-        # passes smooth references whole; then the rate limit. Not on a plant with a band
-        # of outputs it cannot hold: a step across the band jumps between branches at the
-        # fold however smooth the reference (on the circuit the acceleration limit met the
-        # goal at one seed of five, and that loop overshot 5.4 % on a step from rest)
-        best, last = search("accel", ACCEL_TRIALS, accel0)
-    if not meets(best) and math.isfinite(rate0):
-        rated, last_rated = search("rate", TUNE_TRIALS, np.inf)
-        if meets(rated) or (rated[4], rated[2]) < (best[4], best[2]):
-            best, last = rated, last_rated
+    if not meets(best):
+        best, last = _either_prefilter(
+            (best, last), search, meets, lambda t: _prefilter_sine_rmse(loop, t),
+            lambda rate, accel, tc: _rounding(loop, tf, theta, rate, accel, tc, band,
+                                              max_overshoot, trials, seen),
+            accel0, rate0, lag, band)
     if band is not None and meets(best):
         best = _margin_trial(loop, tf, theta, best, last, band, max_overshoot, trials)
     gains, tc, worst, loop.max_step, _, loop.max_accel = best
@@ -599,6 +702,7 @@ def prepare_design(
     identification_s: float = 20.0,
     identify: bool = True,
     n_workers: int | None = None,
+    wide_band: bool = True,
 ) -> DesignInputs:
     """Stages 1–2 and what every loop variant shares: ranges, plant TF, identified model.
 
@@ -616,6 +720,10 @@ def prepare_design(
     n_workers : int, optional
         Processes of the identification's structure search
         (:func:`~hystnarx.inverse.identify_for_compensation`; default: every core).
+    wide_band : bool
+        Also identify on a second record excited up to ``fs/10`` (``WIDE_BAND_DIVISOR``;
+        a plant, not recorded data), whose models compete with the first's in the
+        NARX-inverse design (``DesignInputs.wide_ident``).
 
     Returns
     -------
@@ -632,11 +740,14 @@ def prepare_design(
     else:
         u_id, y_id = data
     times["excitation_s"] = time.perf_counter() - t
-    ident = None
+    ident = wide = None
     if identify or plant is None:
         t = time.perf_counter()
         ident = identify_for_compensation(u_id, y_id, input_range=(lo, hi), seed=seed,
                                           n_workers=n_workers)
+        if wide_band and data is None:
+            wide = _wide_band_identification(plant, lo, hi, fs, identification_s, seed,
+                                             n_workers)
         times["identification_s"] = time.perf_counter() - t
     t = time.perf_counter()
     if plant is None:
@@ -654,7 +765,7 @@ def prepare_design(
     return DesignInputs(plant=plant, fs=float(fs), input_range=(float(lo), float(hi)),
                         output_range=(float(y_range[0]), float(y_range[1])), u_id=u_id,
                         y_id=y_id, ident=ident, plant_tf=plant_tf, seed=seed,
-                        notes=tuple(notes), timings=times)
+                        notes=tuple(notes), timings=times, wide_ident=wide)
 
 
 def design_variant(
@@ -764,11 +875,30 @@ def _ranked_models(ident) -> list[tuple[int, Any]]:
     return out
 
 
+def _candidates(inputs: DesignInputs) -> list[tuple[tuple[int, int], Any, str]]:
+    """The models the design tries after the identification's best: ``(key, model,
+    source)``, key ``(record, rank)``; the next ``MODEL_FALLBACKS`` of its ranking, then the
+    best and the next ``MODEL_FALLBACKS`` of the wide-band record's
+    (:func:`prepare_design`), when there is one."""
+    ident = inputs.ident
+    base = getattr(ident, "source", "hystnarx.inverse.identify_for_compensation")
+    out = [((0, rank), model, f"{base}; the model ranked {rank} of its search")
+           for rank, model in _ranked_models(ident)[:MODEL_FALLBACKS]]
+    wide = inputs.wide_ident
+    if wide is not None:
+        wide_src = f"{_ident_source(wide)}; on the wide-band record"
+        out.append(((1, 1), wide.model, wide_src))
+        out += [((1, rank), model, f"{wide_src}; the model ranked {rank} of its search")
+                for rank, model in _ranked_models(wide)[:MODEL_FALLBACKS]]
+    return out
+
+
 def _narx_design(inputs: DesignInputs, kw: dict) -> LoopDesign:
     """The NARX-inverse loop; with goal ``"no-overshoot"`` the best model of the
-    identification's ranking and the next ``MODEL_FALLBACKS`` are each designed, and of
-    those whose loop meets the goal the one that does best on the selection steps and sines
-    (:func:`_selection_score`) is kept; when none meets it, the best model's loop.
+    identification's ranking and the next ``MODEL_FALLBACKS`` are each designed, and so are
+    those of the wide-band record (:func:`_candidates`); of those whose loop meets the goal
+    the one that does best on the selection steps and sines (:func:`_selection_score`) is
+    kept; when none meets it, the best model's loop.
 
     The ranking orders models by free-run error on held-out data, which says little about
     how the inverse behaves inside a loop: on the circuit at seed 2 the best model (the
@@ -789,41 +919,41 @@ def _narx_design(inputs: DesignInputs, kw: dict) -> LoopDesign:
         if first is None:
             raise first_error
         return first
-    met = [] if first is None or not _goal_met(first) else [(1, first)]
-    base = getattr(ident, "source", "hystnarx.inverse.identify_for_compensation")
-    for rank, model in _ranked_models(ident)[:MODEL_FALLBACKS]:
+    met = [] if first is None or not _goal_met(first) else [((0, 1), first)]
+    for key, model, label in _candidates(inputs):
         try:
-            d = _design_on(inputs, _inverse_factory(model, sign_mode), model,
-                           f"{base}; the model ranked {rank} of its search", kw)
+            d = _design_on(inputs, _inverse_factory(model, sign_mode), model, label, kw)
         except NotInvertibleError:
             continue
         if _goal_met(d):
-            met.append((rank, d))
+            met.append((key, d))
     if not met:
         if first is None:
             raise first_error
         return first
     max_overshoot = kw["max_overshoot"]
-    scores = {rank: _selection_score(d, max_overshoot) for rank, d in met}
-    rank, chosen = min(met, key=lambda rd: (scores[rd[0]], rd[0]))
-    score = scores[rank]
+    scores = {key: _selection_score(d, max_overshoot) for key, d in met}
+    key, chosen = min(met, key=lambda kd: (scores[kd[0]], kd[0]))
+    score = scores[key]
 
     def pct(x: float) -> str:
         return f"≤ {max_overshoot:g} %" if x <= max_overshoot else f"{x:.3g} %"
 
     notes = []
-    if rank != 1:
+    if key != (0, 1):
         if first is None:
             why = f"its compensated system could not be tuned ({first_error})"
-        elif 1 not in scores:
+        elif (0, 1) not in scores:
             why = "its loop missed the goal"
         else:
-            ov, rmse = scores[1]
+            ov, rmse = scores[(0, 1)]
             why = (f"on the selection steps and sines its loop overshoots {pct(ov)} and "
                    f"tracks with RMSE {rmse:.3g}, against {pct(score[0])} and {score[1]:.3g}")
-        notes.append(f"the identification's best model was set aside: {why}; the model ranked "
-                     f"{rank} (by held-out free-run error) meets the goal and does best on "
-                     "the selection steps and sines")
+        which = (f"the model ranked {key[1]}" if key[0] == 0 else
+                 f"the model ranked {key[1]} of the wide-band record's search")
+        notes.append(f"the identification's best model was set aside: {why}; {which} (by "
+                     "held-out free-run error) meets the goal and does best on the selection "
+                     "steps and sines")
     if score[0] > max_overshoot:
         # the verification steps (20-60 % of the range) do not show it: say so
         notes.append(f"on small steps from rest (the selection steps, 6-12 % of the output "
@@ -872,21 +1002,33 @@ def _selection_score(design: LoopDesign, max_overshoot: float) -> tuple[float, f
     one that tracks best, else the one that overshoots least (``inf`` when the loop
     diverges). Steps and sines last as long as the verification's."""
     loop = design.runner
-    fs = loop.fs
-    pre = round(PREROLL_S * fs)
     gains = design.tuning.gains
     hold = design.verification.step_run.y.shape[0] // (len(VERIFY_LEVELS) + 1)
     try:
         worst_ov = selection_steps_overshoot(loop, gains, hold)
-        worst_rmse = 0.0
-        for hz in SELECTION_SINES_HZ:
-            ref, _ = _sine_reference(loop, hz, round(3.0 * fs / hz))
-            y = loop.run(ref, gains).y
-            skip = pre + round(fs / hz)
-            worst_rmse = max(worst_rmse, float(np.sqrt(np.mean((y[skip:] - ref[skip:]) ** 2))))
+        worst_rmse = _selection_sines_rmse(loop, gains)
     except DivergenceError:
         return math.inf, math.inf
     return max(float(worst_ov), float(max_overshoot)), worst_rmse
+
+
+def _selection_sines_rmse(loop: _Loop, gains: PIDGains) -> float:
+    """Worst RMSE of ``loop`` on the selection sines (``SELECTION_SINES_HZ``, three periods
+    after ``PREROLL_S``, the first not scored).
+
+    Raises
+    ------
+    DivergenceError
+        The loop diverged.
+    """
+    pre = round(PREROLL_S * loop.fs)
+    worst = 0.0
+    for hz in SELECTION_SINES_HZ:
+        ref, _ = _sine_reference(loop, hz, round(3.0 * loop.fs / hz))
+        y = loop.run(ref, gains).y
+        skip = pre + round(loop.fs / hz)
+        worst = max(worst, float(np.sqrt(np.mean((y[skip:] - ref[skip:]) ** 2))))
+    return worst
 
 
 def _goal_met(design: LoopDesign) -> bool:
@@ -1152,8 +1294,9 @@ def _tuned(*, plant, make, plant_tf, fs, lo, hi, y_range, goal, seed, phase_marg
         tf_res = plant_tf
     notes.extend(tf_res.notes_)
     accel0 = _reference_accel_limit(fopdt, max_step) if compensated else np.inf
+    lag = max(float(fopdt.time_constant), 1.0) if fopdt is not None else np.inf
     tuning, tau_cl = _tune(loop, tf_res.tf, goal, phase_margin, tau_c, max_overshoot, band,
-                           accel0)
+                           accel0, lag if math.isfinite(lag) else np.inf)
     return _Tuned(loop, tf_res, int(lead), tuning, tau_cl, tuple(notes))
 
 

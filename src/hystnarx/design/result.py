@@ -325,6 +325,9 @@ class DesignInputs:
         Warnings every variant inherits.
     timings : dict of str to float
         Wall time (s) of each shared stage.
+    wide_ident : CompensationModel or None
+        Identification for compensation on the wide-band record
+        (:func:`~hystnarx.design.prepare_design`'s ``wide_band``; ``None`` without one).
     """
 
     plant: Any
@@ -338,3 +341,4 @@ class DesignInputs:
     seed: int = 0
     notes: tuple[str, ...] = field(default=())
     timings: dict[str, float] = field(default_factory=dict, compare=False)
+    wide_ident: Any = None
