@@ -14,7 +14,7 @@ USER_PLANT = textwrap.dedent('''
     class MyPlant:
         """A user's plant in plain Python: a play operator (backlash 0.5) + first-order lag."""
 
-        fs = 800.0
+        fs = 200.0
 
         def __init__(self):
             self.reset()
@@ -35,7 +35,7 @@ USER_PLANT = textwrap.dedent('''
 def test_design_json_contract_on_a_user_plant_file(tmp_path, capsys):
     f = tmp_path / "my_plant.py"
     f.write_text(USER_PLANT)
-    code = main(["design", "--plant", f"{f}:MyPlant", "--fs", "800", "--u-min", "-8",
+    code = main(["design", "--plant", f"{f}:MyPlant", "--fs", "200", "--u-min", "-8",
                  "--u-max", "8", "--seed", "0", "--json", "-q"])
     out = capsys.readouterr().out
     assert code == 0

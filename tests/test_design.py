@@ -146,6 +146,7 @@ def test_report_section_renders_every_stage(dev_design, tmp_path):
     assert all(p.is_file() for p in sec.figures.values())
 
 
+@pytest.mark.slow  # a whole design again (12 s); test_design_variants compares two paths too
 def test_design_loop_is_deterministic(dev_design):
     plant = PrandtlIshlinskii(n_operators=6, omega_n=2 * np.pi * 12, zeta=0.5, u_min=0.0,
                               u_max=10.0, fs=1000.0, gain=2.0)
