@@ -14,7 +14,7 @@ USER_PLANT = textwrap.dedent('''
     class MyPlant:
         """A user's plant in plain Python: a play operator (backlash 0.5) + first-order lag."""
 
-        fs = 200.0
+        fs = 800.0
 
         def __init__(self):
             self.reset()
@@ -34,7 +34,8 @@ USER_PLANT = textwrap.dedent('''
 
 def test_design_json_contract_on_a_user_plant_file(tmp_path, capsys):
     f = tmp_path / "my_plant.py"
-    f.write_text(USER_PLANT)
+    # at 200 Hz: the contract does not need the 800 Hz record (a quarter of the samples)
+    f.write_text(USER_PLANT.replace("fs = 800.0", "fs = 200.0"))
     code = main(["design", "--plant", f"{f}:MyPlant", "--fs", "200", "--u-min", "-8",
                  "--u-max", "8", "--seed", "0", "--json", "-q"])
     out = capsys.readouterr().out
