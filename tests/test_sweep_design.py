@@ -29,8 +29,9 @@ CASES = {
 def designed(request):
     structure = request.param
     name, params = CASES[structure]
+    # the sweep of a designed loop does not depend on how its model was chosen: one record
     d = design_loop(make_plant(name, **params), structure=structure, seed=1,
-                    identification_s=8.0)
+                    identification_s=8.0, wide_band=False)
     return d, name, params
 
 

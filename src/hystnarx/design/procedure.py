@@ -1056,6 +1056,7 @@ def design_loop(
     tau_c: float | None = None,
     max_overshoot_pct: float = 5.0,
     identification_s: float = 20.0,
+    wide_band: bool = True,
 ) -> LoopDesign:
     """Design and verify a compensated PID loop for a hysteretic plant (module docstring).
 
@@ -1094,6 +1095,8 @@ def design_loop(
         Overshoot bound of ``goal="no-overshoot"`` (%).
     identification_s : float
         Length of the identification excitation (s).
+    wide_band : bool
+        Also identify on a wide-band record (:func:`prepare_design`).
 
     Returns
     -------
@@ -1114,7 +1117,7 @@ def design_loop(
     check_scalar(phase_margin, "phase_margin", positive=True, high=90.0)
     check_scalar(max_overshoot_pct, "max_overshoot_pct", positive=True)
     inputs = prepare_design(plant_or_data, u_min=u_min, u_max=u_max, fs=fs, seed=seed,
-                            identification_s=identification_s)
+                            identification_s=identification_s, wide_band=wide_band)
     kw = dict(structure=structure, goal=goal, phase_margin=phase_margin, tau_c=tau_c,
               max_overshoot_pct=max_overshoot_pct)
     design = design_variant(inputs, compensator="narx" if compensate else None,

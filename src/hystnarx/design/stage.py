@@ -108,12 +108,12 @@ class DesignStage:
 
 def design_stage(plant: Plant, *, u_min: float, u_max: float, fs: float, seed: int,
                  output_gap: tuple[float, float] | None,
-                 identification_s: float = 20.0) -> DesignStage:
+                 identification_s: float = 20.0, wide_band: bool = True) -> DesignStage:
     """Run :func:`design_loop` (defaults: series structure, no-overshoot goal) and judge it."""
     gap = None if output_gap is None else (float(output_gap[0]), float(output_gap[1]))
     try:
         d = design_loop(plant, u_min=u_min, u_max=u_max, fs=fs, seed=seed,
-                        identification_s=identification_s)
+                        identification_s=identification_s, wide_band=wide_band)
     except HystnarxError as exc:
         return DesignStage(None, gap, (), error=str(exc))
     verdicts = []

@@ -83,16 +83,19 @@ class ReproduceConfig:
     step_hold_s: float = 1.0
     tracking_s: float = 2.0
     u_limit: float = 10.0
+    design_wide_band: bool = True
 
     @classmethod
     def quick(cls, **changes: Any) -> ReproduceConfig:
-        """A short configuration for tests (a few seconds of signal per stage)."""
+        """A short configuration for tests (a few seconds of signal per stage; the loop
+        design on one identification record, ``design_wide_band=False``)."""
         base = dict(
             identification_s=8.0,
             validation_s=4.0,
             tf_identification_s=6.0,
             step_hold_s=0.5,
             tracking_s=1.0,
+            design_wide_band=False,
         )
         base.update(changes)
         return cls(**base)
@@ -128,6 +131,9 @@ class ReproduceConfig:
         check_scalar(self.seed, "seed", integer=True, nonnegative=True)
         if not self.step_levels:
             raise InputError("step_levels", "needs at least one level")
+        if not isinstance(self.design_wide_band, bool):
+            raise InputError("design_wide_band", f"must be True or False, got "
+                                                  f"{self.design_wide_band!r}")
 
     def samples(self, seconds: float) -> int:
         """``seconds`` at the configured sample rate, in samples."""

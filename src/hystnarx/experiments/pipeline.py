@@ -62,7 +62,7 @@ def run(cfg: ReproduceConfig, progress: Progress | None = None) -> ReproduceResu
         design = design_stage(
             make_plant(cfg, 9), u_min=-cfg.u_limit, u_max=cfg.u_limit, fs=cfg.fs,
             seed=cfg.seed, output_gap=tracking.output_gap,
-            identification_s=cfg.identification_s)
+            identification_s=cfg.identification_s, wide_band=cfg.design_wide_band)
     return ReproduceResult(cfg, data, ident, bounding, comp, ctf, table2, tracking, design)
 
 
