@@ -485,6 +485,18 @@ def _record(tc: float, loop: _Loop, worst: float) -> tuple[float, float, float, 
     return float(tc), float(loop.max_step), float(worst), float(loop.max_accel)
 
 
+def _cached_trial(loop: _Loop, gains: PIDGains, tc: float, theta: float, band,
+                  trials: list, seen: dict) -> tuple[float, bool]:
+    """:func:`_trial` on the tuning steps with the loop's prefilter as it is, run and
+    recorded in ``trials`` once per ``(τ_c, rate, acceleration)`` (``seen``)."""
+    key = (tc, loop.max_step, loop.max_accel)
+    if key not in seen:
+        hold = _hold(tc + theta, loop.fs, loop.ramp_samples())
+        seen[key] = _trial(loop, gains, TUNE_LEVELS, hold, band)
+        trials.append(_record(tc, loop, seen[key][0]))
+    return seen[key]
+
+
 def _search(loop: _Loop, tf, theta: float, lever: str, n_trials: int, band,
             max_overshoot: float, trials: list, seen: dict | None = None):
     """Trials until the goal is met: a limit cycle doubles τ_c; an overshoot halves the
@@ -500,12 +512,7 @@ def _search(loop: _Loop, tf, theta: float, lever: str, n_trials: int, band,
     last = None
     for _ in range(n_trials):
         gains = simc(tf, controller="PI", tau_c=tc)
-        key = (tc, loop.max_step, loop.max_accel)
-        if key not in seen:
-            hold = _hold(tc + theta, loop.fs, loop.ramp_samples())
-            seen[key] = _trial(loop, gains, TUNE_LEVELS, hold, band)
-            trials.append(_record(tc, loop, seen[key][0]))
-        worst, cycles = seen[key]
+        worst, cycles = _cached_trial(loop, gains, tc, theta, band, trials, seen)
         ok = _meets_goal(worst, cycles, max_overshoot)
         # the best trial: one without a limit cycle first, then the least overshoot
         if best is None or ok or (cycles, worst) < (best[4], best[2]):
@@ -576,12 +583,7 @@ def _rounding(loop: _Loop, tf, theta: float, rate: float, accel: float, tc: floa
     out = []
     for i in range(ROUNDING_TRIALS):
         loop.max_accel = accel * ROUNDING_FACTOR**i
-        key = (tc, loop.max_step, loop.max_accel)
-        if key not in seen:
-            hold = _hold(tc + theta, loop.fs, loop.ramp_samples())
-            seen[key] = _trial(loop, gains, TUNE_LEVELS, hold, band)
-            trials.append(_record(tc, loop, seen[key][0]))
-        worst, cycles = seen[key]
+        worst, cycles = _cached_trial(loop, gains, tc, theta, band, trials, seen)
         if _meets_goal(worst, cycles, max_overshoot):
             out.append((gains, tc, worst, loop.max_step, cycles, loop.max_accel))
     return out
