@@ -652,7 +652,7 @@ def _tune(loop: _Loop, tf, goal: str, phase_margin: float, tau_c: float | None,
     if math.isfinite(loop.max_accel):
         rate += f", acceleration ≤ {loop.max_accel:.3g} per sample²"
     return TuningRecord(goal, f"SIMC PI, tau_c = {tc:g} samples{rate} (τ_c doubled from the "
-                        "delay, the prefilter's acceleration or rate halved, until ≤ "
+                        "delay, the prefilter's acceleration or rate lowered, until ≤ "
                         f"{max_overshoot - 1:g} % overshoot on the verification steps)", gains,
                         pm, gm, wc, tuple(trials), met, float(loop.max_step),
                         float(loop.max_accel)), tc + theta
