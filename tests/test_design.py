@@ -317,7 +317,21 @@ def test_series_design_says_why_when_the_inverse_does_not_make_the_plant_follow(
     # uncorrelated with the reference (0.06), and design_loop raised "no stable transfer
     # function with a positive gain fits the data", with no hint of what to do
     with pytest.raises(NotInvertibleError, match="structure='feedforward'"):
-        design_loop(_held_out_plant("preisach-lag"), structure="series", seed=0)
+        design_loop(_held_out_plant("preisach-lag"), structure="series", seed=0,
+                    wide_band=False)
+
+
+@pytest.mark.slow
+def test_series_design_on_the_preisach_plant_takes_a_wide_band_model():
+    # on both records the first record's models cannot be tuned in series (above); the
+    # wide-band record's best model can, and the design says why it set the first aside
+    d = design_loop(_held_out_plant("preisach-lag"), structure="series", seed=0)
+    _print_design("preisach-lag", d)
+    assert d.model_source.endswith("on the wide-band record")
+    assert d.tuning.target_met and d.verification.stable
+    assert d.verification.overshoot_pct <= 5.0
+    assert d.verification.sine_rmse < d.baseline.verification.sine_rmse
+    assert any("could not be tuned" in w for w in d.warnings)
 
 
 def test_feedforward_keeps_the_input_form_when_the_reference_form_cannot_be_tuned(

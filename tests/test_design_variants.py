@@ -38,9 +38,12 @@ def test_variants_share_one_identification(inputs):
     series = design_variant(inputs)
     prev = design_variant(inputs, structure="feedforward", sign_mode="previous")
     alone = design_variant(inputs, compensator=None)
-    # the design keeps the best of the ranking's first models (design.procedure
-    # MODEL_FALLBACKS): each variant's model is one of the same identification's
-    ranked = [inputs.ident.model] + [m for _, m in _ranked_models(inputs.ident)]
+    # the design keeps the best of the rankings' first models (design.procedure
+    # MODEL_FALLBACKS, both records): each variant's model is one of the same two
+    # identifications'
+    ranked = [ident.model for ident in (inputs.ident, inputs.wide_ident) if ident] + [
+        m for ident in (inputs.ident, inputs.wide_ident) if ident
+        for _, m in _ranked_models(ident)]
     for d in (series, prev):
         assert any(d.model.terms == m.terms and np.array_equal(d.model.coefficients,
                                                                 m.coefficients)
