@@ -141,8 +141,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{a.plant}, {a.structure} NARX-inverse loop; PID alone: overshoot "
           f"{baseline['overshoot_pct']:.1f} %, sines " + ", ".join(
               f"{k} {v:.4g}" for k, v in baseline["rmse"].items()))
-    print(f"plant TF's FOPDT time constant {tau:.3g} samples (the design tries acceleration "
-          "limits only above 1 sample); half-bandwidth sine curvature "
+    print(f"plant TF's FOPDT time constant {tau:.3g} samples (the design's first "
+          "acceleration trials need more than 1 sample; its rounding trials run on any lag); "
+          "half-bandwidth sine curvature "
           f"{curvature:.3g} per sample²")
     print("overshoot %: on the zoo's steps (worst step), on the design's tuning steps and on "
           "its small selection steps from rest")

@@ -171,9 +171,11 @@ def test_selection_steps_overshoot_is_what_the_model_choice_scores(dev_design):
     levels = [loop.y_lo + f * span for f in procedure.SELECTION_LEVELS]
     r = np.concatenate([np.full(pre, y0)] + [np.full(hold, v) for v in levels])
     res = loop.run(r, d.gains)
-    first = step_quality(res.y[pre:pre + hold], res.u[pre:pre + hold], level=levels[0],
-                         fs=d.fs, y_initial=y0).overshoot_pct
-    assert first <= got
+    each = [step_quality(res.y[pre + i * hold:pre + (i + 1) * hold],
+                         res.u[pre + i * hold:pre + (i + 1) * hold], level=v, fs=d.fs,
+                         y_initial=p).overshoot_pct
+            for i, (v, p) in enumerate(zip(levels, [y0, *levels[:-1]], strict=True))]
+    assert got == max(each)
 
 
 @pytest.fixture(scope="module")
